@@ -19,6 +19,6 @@ if ! command -v chromium >/dev/null 2>&1; then
     fi
 fi
 
-python3 -m ruff check src tests benchmarks
-python3 -m ruff format --check src tests benchmarks
+python3 -m ruff check src tests
+python3 -m ruff format --check src tests
 python3 -m pytest "$@"

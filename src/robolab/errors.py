@@ -75,7 +75,9 @@ def check_number(
     """
     lo = "(" if (low is None or low_open) else "["
     hi = ")" if (high is None or high_open) else "]"
-    interval = f"{lo}{'-inf' if low is None else _fmt(low)}, {'inf' if high is None else _fmt(high)}{hi}"
+    interval = (
+        f"{lo}{'-inf' if low is None else _fmt(low)}, {'inf' if high is None else _fmt(high)}{hi}"
+    )
     unit_txt = f" {unit}" if unit else ""
     try:
         if isinstance(value, bool):

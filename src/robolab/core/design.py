@@ -71,8 +71,13 @@ class Gains:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("Kp", "Kd", "Ki"):
-            set_(self, name, check_number(name, getattr(self, name), low=-_GAIN_LIMIT,
-                                          low_open=False, high=_GAIN_LIMIT))
+            set_(
+                self,
+                name,
+                check_number(
+                    name, getattr(self, name), low=-_GAIN_LIMIT, low_open=False, high=_GAIN_LIMIT
+                ),
+            )
         if self.controller is None:
             name = "PID" if self.Ki != 0.0 else ("PD" if self.Kd != 0.0 else "P")
         else:
@@ -178,8 +183,13 @@ def design(
                 f"damping reached is zeta = {zeta_reached:.4g} < zeta_d = {zeta:.4g} (176.23): "
                 "more overshoot than the spec"
             )
-        return Gains(Kp, controller="P", zeta_reached=zeta_reached, warnings=tuple(warnings),
-                     target_poles=poles)
+        return Gains(
+            Kp,
+            controller="P",
+            zeta_reached=zeta_reached,
+            warnings=tuple(warnings),
+            target_poles=poles,
+        )
 
     if name == "PD":
         if extra_pole is not None:
@@ -194,8 +204,9 @@ def design(
                 f"{2 * zeta * wn * Tm:.4g} < 1, i.e. less damping than the motor has open-loop; "
                 "relax the spec or use P control"
             )
-        gains = Gains(Kp, Kd, controller="PD", feasible=feasible, reason=reason,
-                      target_poles=spec.poles)
+        gains = Gains(
+            Kp, Kd, controller="PD", feasible=feasible, reason=reason, target_poles=spec.poles
+        )
         if feasible:
             warnings += _zero_warnings(gains.zeros, sigma)
         return _with_warnings(gains, warnings)
@@ -216,8 +227,16 @@ def design(
             "move the extra pole d further left or relax the spec"
         )
     poles = (*spec.poles, complex(-d, 0.0))
-    gains = Gains(Kp, Kd, Ki, controller="PID", feasible=feasible, reason=reason,
-                  extra_pole=d, target_poles=poles)
+    gains = Gains(
+        Kp,
+        Kd,
+        Ki,
+        controller="PID",
+        feasible=feasible,
+        reason=reason,
+        extra_pole=d,
+        target_poles=poles,
+    )
     if feasible:
         if d < ZERO_RULE * sigma:
             warnings.append(

@@ -109,7 +109,11 @@ class Motor:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "J_m", check_number("J_m", self.J_m, unit="kg m^2", high=_BIG))
-        set_(self, "J_l", check_number("J_l", self.J_l, unit="kg m^2", low=0, low_open=False, high=_BIG))
+        set_(
+            self,
+            "J_l",
+            check_number("J_l", self.J_l, unit="kg m^2", low=0, low_open=False, high=_BIG),
+        )
         r = self.r
         try:
             rf = float(r)
@@ -123,7 +127,9 @@ class Motor:
                 "r",
             )
         set_(self, "r", check_number("r", r, high=1.0))
-        set_(self, "B", check_number("B", self.B, unit="N m s/rad", low=0, low_open=False, high=_BIG))
+        set_(
+            self, "B", check_number("B", self.B, unit="N m s/rad", low=0, low_open=False, high=_BIG)
+        )
         set_(self, "R", check_number("R", self.R, unit="Ohm", high=_BIG))
         set_(self, "L", check_number("L", self.L, unit="H", low=0, low_open=False, high=_BIG))
         set_(self, "K_t", check_number("K_t", self.K_t, unit="N m/A", high=_BIG))

@@ -34,10 +34,14 @@ class Spec:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "overshoot", check_number("overshoot", self.overshoot, low=0, high=1, high_open=True)
+            self,
+            "overshoot",
+            check_number("overshoot", self.overshoot, low=0, high=1, high_open=True),
         )
         object.__setattr__(
-            self, "settling_time", check_number("settling_time", self.settling_time, unit="s", high=1e6)
+            self,
+            "settling_time",
+            check_number("settling_time", self.settling_time, unit="s", high=1e6),
         )
 
     @classmethod
