@@ -64,7 +64,7 @@ class Spec:
 
     @property
     def wn(self) -> float:
-        """Desired natural frequency w_nd = -4 sqrt(pi^2 + ln^2 M)/(t_s ln M) [rad/s] (corr. 176.16)."""
+        """Natural frequency w_nd = -4 sqrt(pi^2 + ln^2 M)/(t_s ln M) [rad/s] (corrected 176.16)."""
         lnm = math.log(self.overshoot)
         return -4.0 * math.sqrt(math.pi**2 + lnm**2) / (self.settling_time * lnm)
 
