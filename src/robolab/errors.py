@@ -70,8 +70,9 @@ def check_number(
     """Return ``value`` as a float, or raise :class:`ParameterError` naming ``field``.
 
     The allowed set is the interval between ``low`` and ``high`` (``None`` = unbounded),
-    open or closed at each end; the default is the positive numbers (0, inf). The message states the interval, the unit and the value,
-    e.g. ``"K_t must be a finite number in (0, 1e+06] N m/A (got nan)"``.
+    open or closed at each end; the default is the positive numbers (0, inf). The message
+    states the interval, the unit and the value, e.g.
+    ``"K_t must be a finite number in (0, 1e+06] N m/A (got nan)"``.
     """
     lo = "(" if (low is None or low_open) else "["
     hi = ")" if (high is None or high_open) else "]"
