@@ -1,0 +1,462 @@
+"""Turn an :class:`~robolab.core.analysis.Analysis` into plot data: nothing here computes
+control results, it only arranges what ``analyze()`` (and the saturation simulation) returned.
+
+- :func:`locus_figure`: the root locus as a plotly figure *dict* (poles x, zeros o, branches,
+  current closed-loop poles, desired poles, the region meeting the specs shaded) with axis
+  ranges chosen around the spec, so stiff electrical poles do not squash the plot.
+- :func:`step_plot`, :func:`voltage_plot`, :func:`disturbance_plot`: uPlot series
+  (``time=False`` x scale, sorted x, explicit y range because NaN gaps blank an auto range).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser.uplot as vu
+
+from ..core.analysis import Analysis
+from ..core.specs import Spec, ideal_step
+
+__all__ = [
+    "DISTURBANCE_SERIES",
+    "MAX_LOCUS_POINTS",
+    "MAX_PLOT_POINTS",
+    "STEP_SERIES",
+    "VOLTAGE_SERIES",
+    "FigureDict",
+    "PlotData",
+    "Saturated",
+    "disturbance_plot",
+    "locus_figure",
+    "locus_view",
+    "spec_region",
+    "step_plot",
+    "voltage_plot",
+]
+
+MAX_PLOT_POINTS = 500
+"""Samples per uPlot series sent to the browser (each frame resends them)."""
+MAX_LOCUS_POINTS = 250
+"""Samples per root-locus branch in the plotly figure (plotly resends the whole JSON)."""
+
+C_RESPONSE = "#1f5fbf"
+C_TARGET = "#7f7f7f"
+C_SPEC = "#2ca02c"
+C_LIMIT = "#d62728"
+C_SAT = "#ff7f0e"
+
+
+class FigureDict(dict):
+    """A plotly figure as a plain dict (``data``, ``layout``), assignable to
+    ``GuiPlotlyHandle.figure``.
+
+    viser's setter only calls ``figure.to_json()``; building a ``plotly.graph_objects.Figure``
+    first costs ~10 ms of validation per frame on this machine for the same JSON, so the
+    studio hands viser this dict, which serialises itself (NaN becomes null, as in plotly).
+    """
+
+    def to_json(self) -> str:
+        """JSON text of the figure (strict JSON: no NaN)."""
+        return json.dumps(_json_safe(self), allow_nan=False, separators=(",", ":"))
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """Data for one uPlot chart: the arrays and the y range to pin."""
+
+    data: tuple[np.ndarray, ...]
+    """x array followed by one array per series, all float64 and the same length."""
+    y_range: tuple[float, float]
+    """Explicit y-axis range [unit of the plot]."""
+
+    def scales(self) -> dict[str, vu.Scale]:
+        """uPlot scales: numeric x axis (not time), pinned y range."""
+        return {
+            "x": vu.Scale(time=False, auto=True),
+            "y": vu.Scale(auto=False, range=(float(self.y_range[0]), float(self.y_range[1]))),
+        }
+
+
+@dataclass(frozen=True)
+class Saturated:
+    """A simulation with a clipped amplifier, as plotted (per unit of step)."""
+
+    t: np.ndarray
+    """Time [s]."""
+    theta: np.ndarray
+    """Angle divided by the step size [-]."""
+    e_m: np.ndarray
+    """Motor voltage (clipped to +/- V_max) [V]."""
+
+
+# -- root locus ------------------------------------------------------------------------------
+
+
+def spec_region(zeta: float, sigma: float, x_min: float, y_max: float) -> list[tuple[float, float]]:
+    """Polygon of the s-plane region meeting the specs, clipped to the view.
+
+    Re(s) <= -sigma (2 % settling, 176.14: sigma = 4/t_s) and damping >= zeta (overshoot,
+    176.13), i.e. |Im s| <= -Re(s) tan(acos zeta). Vertices run counter-clockwise.
+    """
+    if not (x_min < -sigma):
+        return []
+    k = math.sqrt(max(1.0 - zeta * zeta, 0.0)) / max(zeta, 1e-12)  # tan(acos zeta)
+    upper: list[tuple[float, float]] = [(-sigma, min(sigma * k, y_max))]
+    if sigma * k < y_max and -x_min * k > y_max:
+        upper.append((-y_max / k, y_max))
+    upper.append((x_min, min(-x_min * k, y_max)))
+    lower = [(x, -y) for x, y in reversed(upper)]
+    return upper + lower
+
+
+def locus_view(
+    analysis: Analysis, spec: Spec | None
+) -> tuple[tuple[float, float], tuple[float, float], list[complex]]:
+    """Axis ranges ``(x_range, y_range)`` and the poles left outside them.
+
+    The scale is set by the desired poles (the spec), the current closed-loop poles, the
+    zeros and those open-loop poles within 10x of that scale; poles further out (a stiff
+    electrical pole at -1e6 next to a mechanical one at -60) are reported, not shown.
+    """
+    desired = [complex(p) for p in analysis.gains.target_poles]
+    if spec is not None:
+        desired += list(spec.poles)
+    closed = [complex(p) for p in analysis.poles]
+    zeros = [complex(z) for z in analysis.locus.open_loop_zeros]
+    open_ = [complex(p) for p in analysis.locus.open_loop_poles]
+    core = [p for p in desired if math.isfinite(abs(p))]
+    ref = max((abs(p) for p in core), default=0.0)
+    if ref == 0.0:
+        finite = [abs(p) for p in closed + open_ + zeros if abs(p) > 0 and math.isfinite(abs(p))]
+        ref = min(finite) if finite else 1.0
+    limit = 10.0 * ref
+    shown = [p for p in core + closed + zeros + open_ if abs(p) <= limit]
+    hidden = [p for p in closed + zeros + open_ if abs(p) > limit]
+    re_min = min([p.real for p in shown] + [-ref])
+    re_max = max([p.real for p in shown] + [0.0])
+    im_max = max([abs(p.imag) for p in shown] + [0.5 * ref])
+    span = re_max - re_min
+    x_range = (re_min - 0.15 * span, re_max + 0.15 * span + 0.05 * ref)
+    y_abs = 1.2 * im_max
+    return x_range, (-y_abs, y_abs), hidden
+
+
+def _thin(n: int, m: int) -> np.ndarray:
+    if n <= m:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, m).round().astype(int))
+
+
+def _fmt_s(p: complex) -> str:
+    if abs(p.imag) < 1e-9 * max(1.0, abs(p.real)):
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g} {'+' if p.imag >= 0 else '-'} {abs(p.imag):.4g}j"
+
+
+def _xy(points: Sequence[complex]) -> tuple[list[float], list[float]]:
+    return [p.real for p in points], [p.imag for p in points]
+
+
+def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
+    """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded."""
+    (x0, x1), (y0, y1), hidden = locus_view(analysis, spec)
+    traces: list[dict[str, Any]] = []
+    if spec is not None:
+        poly = spec_region(spec.zeta, spec.sigma, x0, y1)
+        if poly:
+            xs, ys = zip(*poly, strict=True)
+            traces.append(
+                dict(
+                    type="scatter",
+                    x=[*xs, xs[0]],
+                    y=[*ys, ys[0]],
+                    fill="toself",
+                    fillcolor="rgba(44,160,44,0.13)",
+                    line=dict(color="rgba(44,160,44,0.55)", width=1, dash="dash"),
+                    mode="lines",
+                    name=f"meets specs (ζ ≥ {spec.zeta:.3g}, Re s ≤ {-spec.sigma:.3g})",
+                    hoverinfo="skip",
+                )
+            )
+    roots = np.asarray(analysis.locus.roots)
+    idx = _thin(roots.shape[0], MAX_LOCUS_POINTS)
+    # Clip far-away samples (they would stretch plotly's autorange on zoom-out and cost JSON).
+    bx0, bx1 = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0)
+    by = 3 * y1
+    for j in range(roots.shape[1] if roots.ndim == 2 else 0):
+        branch = roots[idx, j]
+        re, im = branch.real.copy(), branch.imag.copy()
+        out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
+        re[out] = np.nan
+        im[out] = np.nan
+        traces.append(
+            dict(
+                type="scatter",
+                x=re,
+                y=im,
+                mode="lines",
+                line=dict(color=C_RESPONSE, width=2),
+                name="locus branches",
+                legendgroup="branches",
+                showlegend=j == 0,
+                hoverinfo="skip",
+                connectgaps=False,
+            )
+        )
+    ol_p = [complex(p) for p in analysis.locus.open_loop_poles]
+    ol_z = [complex(z) for z in analysis.locus.open_loop_zeros]
+    x, y = _xy(ol_p)
+    traces.append(
+        dict(
+            type="scatter",
+            x=x,
+            y=y,
+            mode="markers",
+            marker=dict(symbol="x-thin", size=12, line=dict(width=2.5, color="black")),
+            name="open-loop poles",
+            text=[_fmt_s(p) for p in ol_p],
+            hovertemplate="pole %{text}<extra></extra>",
+        )
+    )
+    x, y = _xy(ol_z)
+    traces.append(
+        dict(
+            type="scatter",
+            x=x,
+            y=y,
+            mode="markers",
+            marker=dict(symbol="circle-open", size=11, line=dict(width=2, color="black")),
+            name="zeros",
+            text=[_fmt_s(z) for z in ol_z],
+            hovertemplate="zero %{text}<extra></extra>",
+        )
+    )
+    desired = [complex(p) for p in analysis.gains.target_poles]
+    if not desired and spec is not None:
+        desired = list(spec.poles)
+    x, y = _xy(desired)
+    traces.append(
+        dict(
+            type="scatter",
+            x=x,
+            y=y,
+            mode="markers",
+            marker=dict(symbol="diamond-open", size=14, line=dict(width=2, color=C_SPEC)),
+            name="desired poles",
+            text=[_fmt_s(p) for p in desired],
+            hovertemplate="desired %{text}<extra></extra>",
+        )
+    )
+    cl = [complex(p) for p in analysis.poles]
+    x, y = _xy(cl)
+    traces.append(
+        dict(
+            type="scatter",
+            x=x,
+            y=y,
+            mode="markers",
+            marker=dict(symbol="circle", size=9, color=C_LIMIT),
+            name="closed-loop poles (now)",
+            text=[_fmt_s(p) for p in cl],
+            hovertemplate="closed-loop %{text}<extra></extra>",
+        )
+    )
+    annotations: list[dict[str, Any]] = []
+    if hidden:
+        far = ", ".join(_fmt_s(p) for p in sorted(hidden, key=lambda p: p.real)[:3])
+        annotations.append(
+            dict(
+                xref="paper",
+                yref="paper",
+                x=0.0,
+                y=1.0,
+                xanchor="left",
+                yanchor="top",
+                showarrow=False,
+                align="left",
+                text=f"off the plot: {far}",
+                font=dict(size=11, color="#555"),
+                bgcolor="rgba(255,255,255,0.8)",
+            )
+        )
+    layout: dict[str, Any] = dict(
+        title=dict(text="Root locus (loop gain × k, k = 1 now)", font=dict(size=14)),
+        margin=dict(l=50, r=10, t=36, b=40),
+        xaxis=dict(
+            title=dict(text="Re s  [1/s]"),
+            range=[x0, x1],
+            zeroline=True,
+            zerolinecolor="#999",
+        ),
+        yaxis=dict(
+            title=dict(text="Im s  [rad/s]"),
+            range=[y0, y1],
+            zeroline=True,
+            zerolinecolor="#999",
+        ),
+        showlegend=True,
+        legend=dict(orientation="h", y=-0.18, x=0.0, font=dict(size=10)),
+        annotations=annotations,
+        plot_bgcolor="white",
+        paper_bgcolor="white",
+    )
+    return FigureDict(data=traces, layout=layout, config={"displaylogo": False})
+
+
+# -- time responses --------------------------------------------------------------------------
+
+STEP_SERIES: tuple[vu.Series, ...] = (
+    vu.Series(label="t [s]"),
+    vu.Series(label="response θ/θ_d", stroke=C_RESPONSE, width=2),
+    vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=C_TARGET, width=1.5, dash=[6, 4]),
+    vu.Series(label="overshoot limit", stroke=C_LIMIT, width=1, dash=[3, 3]),
+    vu.Series(label="+2 %", stroke=C_SPEC, width=1),
+    vu.Series(label="-2 %", stroke=C_SPEC, width=1),
+    vu.Series(
+        label="peak",
+        stroke=C_LIMIT,
+        width=0,
+        points=vu.Series_Points(show=True, size=9, fill=C_LIMIT, stroke=C_LIMIT),
+    ),
+    vu.Series(
+        label="settled",
+        stroke=C_SPEC,
+        width=0,
+        points=vu.Series_Points(show=True, size=9, fill=C_SPEC, stroke=C_SPEC),
+    ),
+    vu.Series(label="saturated amplifier", stroke=C_SAT, width=2),
+)
+"""uPlot series of the step-response chart, in the order of :func:`step_plot`'s arrays."""
+
+VOLTAGE_SERIES: tuple[vu.Series, ...] = (
+    vu.Series(label="t [s]"),
+    vu.Series(label="e_m(t) [V]", stroke=C_RESPONSE, width=2),
+    vu.Series(label="+V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
+    vu.Series(label="-V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
+    vu.Series(label="clipped e_m [V]", stroke=C_SAT, width=2),
+)
+"""uPlot series of the motor-voltage chart."""
+
+DISTURBANCE_SERIES: tuple[vu.Series, ...] = (
+    vu.Series(label="t [s]"),
+    vu.Series(label="θ per unit load", stroke=C_RESPONSE, width=2),
+    vu.Series(label="steady state", stroke=C_TARGET, width=1, dash=[4, 4]),
+)
+"""uPlot series of the load-disturbance chart."""
+
+
+def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
+    """Indices of at most MAX_PLOT_POINTS samples, always keeping ``keep`` (peak etc.)."""
+    idx = _thin(t.size, MAX_PLOT_POINTS)
+    extra = [i for i in keep if 0 <= i < t.size]
+    return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
+
+
+def _range(*arrays: np.ndarray, pad: float = 0.08, floor: float = 1e-12) -> tuple[float, float]:
+    vals = np.concatenate([np.asarray(a, dtype=float).ravel() for a in arrays])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return (-1.0, 1.0)
+    lo, hi = float(vals.min()), float(vals.max())
+    span = max(hi - lo, floor, 1e-9 * max(abs(lo), abs(hi)))
+    return (lo - pad * span, hi + pad * span)
+
+
+def _nearest(t: np.ndarray, x: float) -> int:
+    if not math.isfinite(x):
+        return -1
+    return int(np.argmin(np.abs(t - x)))
+
+
+def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None) -> PlotData:
+    """Step response with the ideal target, overshoot limit, 2 % band and markers."""
+    t = np.asarray(analysis.t, dtype=float)
+    y = np.asarray(analysis.y, dtype=float)
+    m = analysis.metrics
+    fv = m.final_value if math.isfinite(m.final_value) else 1.0
+    i_peak = _nearest(t, m.peak_time)
+    i_set = _nearest(t, m.settling_time)
+    idx = _pick(t, (i_peak, i_set))
+    ts = t[idx]
+    n = ts.size
+    if spec is not None:
+        target = ideal_step(spec.zeta, spec.wn, ts)
+        limit = np.full(n, fv * (1.0 + spec.overshoot))
+    else:
+        target = np.full(n, np.nan)
+        limit = np.full(n, np.nan)
+    peak = np.full(n, np.nan)
+    sett = np.full(n, np.nan)
+    if i_peak >= 0:
+        peak[np.searchsorted(ts, t[i_peak])] = y[i_peak]
+    if i_set >= 0:
+        sett[np.searchsorted(ts, t[i_set])] = y[i_set]
+    sat = np.full(n, np.nan)
+    if saturated is not None:
+        sat = np.interp(ts, saturated.t, saturated.theta, right=np.nan)
+    ys = y[idx]
+    data = (
+        ts,
+        ys,
+        target,
+        limit,
+        np.full(n, fv * 1.02),
+        np.full(n, fv * 0.98),
+        peak,
+        sett,
+        sat,
+    )
+    lo, hi = _range(ys, target, limit, sat, np.array([0.0]))
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))
+
+
+def voltage_plot(
+    analysis: Analysis, step: float, v_max: float, saturated: Saturated | None
+) -> PlotData:
+    """Motor command e_m(t) for a step of ``step`` rad (176.11) against +/- ``v_max``."""
+    t = np.asarray(analysis.voltage.t, dtype=float)
+    e = step * np.asarray(analysis.voltage.e, dtype=float)
+    idx = _pick(t, (int(np.argmax(np.abs(e))) if e.size else 0,))
+    ts = t[idx]
+    n = ts.size
+    sat = np.full(n, np.nan)
+    if saturated is not None:
+        sat = np.interp(ts, saturated.t, saturated.e_m, right=np.nan)
+    data = (ts, e[idx], np.full(n, v_max), np.full(n, -v_max), sat)
+    lo, hi = _range(e[idx], sat, np.array([v_max, -v_max]))
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))
+
+
+def disturbance_plot(analysis: Analysis) -> PlotData:
+    """Angle response to a unit step load disturbance."""
+    d = analysis.disturbance
+    t = np.asarray(d.t, dtype=float)
+    y = np.asarray(d.y, dtype=float)
+    idx = _pick(t, (int(np.argmax(np.abs(y))) if y.size else 0,))
+    ts = t[idx]
+    ss = np.full(ts.size, d.steady_state_error)
+    lo, hi = _range(y[idx], ss, np.array([0.0]))
+    data = (ts, y[idx], ss)
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))

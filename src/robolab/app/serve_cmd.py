@@ -1,0 +1,103 @@
+"""``robolab serve``: run the live design studio for a class.
+
+Wired into :mod:`robolab.cli` as ``add_arguments(parser)`` and ``run(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from typing import Any
+
+from ..errors import RobolabError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``robolab serve``."""
+    parser.description = (
+        "Run the live design studio. Every student who opens the printed address gets a "
+        "private studio (motor, specs, controller, root locus, step response, 3D arm). "
+        "Runs offline: nothing is fetched from the internet. Stop it with Ctrl-C."
+    )
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1: this machine only). Use 0.0.0.0 to "
+        "let students on the same network connect; the LAN address to type is printed.",
+    )
+    parser.add_argument(
+        "--port",
+        type=int,
+        default=8080,
+        help="TCP port (default 8080). If it is busy the next free port is used and "
+        "printed; 0 picks any free port.",
+    )
+    parser.add_argument(
+        "--robot",
+        default="single_link",
+        metavar="NAME|PATH.urdf",
+        help="robot shown in 3D: single_link (default) or planar_2r from assets/, or a path "
+        "to a .urdf file. The joint plays the step response of the current design.",
+    )
+    parser.add_argument(
+        "--lesson",
+        default=None,
+        metavar="ID",
+        help="open this lesson beside the studio (lessons come with their own issue; "
+        "until then the option is accepted and reported as unavailable).",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Start the studio, print where to open it, serve until Ctrl-C (or SIGTERM)."""
+    from .server import Studio
+
+    if not 0 <= int(args.port) <= 65535:
+        print(f"robolab serve: --port must be in 0..65535 (got {args.port})", file=sys.stderr)
+        return 2
+    try:
+        studio = Studio(host=args.host, port=args.port, robot=args.robot, lesson=args.lesson)
+    except RobolabError as exc:
+        print(f"robolab serve: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"robolab serve: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+
+    if studio.port_moved:
+        print(
+            f"robolab serve: port {studio.requested_port} is busy; using port {studio.port} "
+            "instead."
+        )
+    print(f"robolab studio is running. Open {studio.url} in a browser.")
+    lan = studio.lan_urls()
+    if args.host in ("0.0.0.0", ""):
+        if lan:
+            print("Students on the same network type: " + "  or  ".join(lan))
+        else:
+            print("No network address found: only this machine can connect.")
+    if args.lesson:
+        print(f"Lesson {args.lesson!r}: lessons are not available in this build yet.")
+    print("Press Ctrl-C to stop.", flush=True)
+
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.set()
+
+    old = signal.signal(signal.SIGTERM, on_signal)
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        print("\nrobolab serve: stopping…", flush=True)
+        studio.stop()
+        print("robolab serve: stopped.", flush=True)
+    return 0

@@ -1,0 +1,178 @@
+"""``Studio``: the viser server of ``robolab serve``, one :class:`Session` per browser tab.
+
+Offline by construction: viser serves its prebuilt single-file client and plotly.min.js
+from the installed wheels over the same port (no CDN), the share button (an internet
+tunnel) is hidden and never requested, and the default bind address is 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from .scene import resolve_robot
+from .session import Session
+
+__all__ = ["Studio", "lan_addresses"]
+
+_log = logging.getLogger("robolab.app")
+
+
+def lan_addresses() -> list[str]:
+    """IPv4 addresses of this machine that other machines on the LAN can reach.
+
+    Uses a UDP socket's route choice (no packet is sent) and the host name's addresses;
+    loopback addresses are left out. Empty when the machine has no network.
+    """
+    found: list[str] = []
+    with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.connect(("10.255.255.255", 1))
+        found.append(s.getsockname()[0])
+    with contextlib.suppress(OSError):
+        for info in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET):
+            found.append(str(info[4][0]))
+    out: list[str] = []
+    for a in found:
+        if not a.startswith("127.") and a != "0.0.0.0" and a not in out:
+            out.append(a)
+    return out
+
+
+def port_is_free(host: str, port: int) -> bool:
+    """Whether a TCP server could bind ``host:port`` right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+class Studio:
+    """A running studio: a ``viser.ViserServer`` plus a session per connected tab.
+
+    ``port=0`` picks a free port (tests). A busy ``port`` moves to the next free one
+    (viser's behaviour); :attr:`port_moved` says so.
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        robot: str | Path | None = None,
+        lesson: str | None = None,
+    ) -> None:
+        self.robot_path: Path = resolve_robot(None if robot is None else str(robot))
+        """URDF shown in every session."""
+        self.lesson = lesson
+        """Lesson id (the lesson pane arrives with the lessons issue)."""
+        self.requested_port = port
+        """Port asked for."""
+        self.sessions: dict[int, Session] = {}
+        """Live sessions by viser client id."""
+        self.connects = 0
+        """Sessions built so far."""
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)
+        self._gone: set[int] = set()
+        # viser prints its own banner with a localhost URL; the command prints ours.
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(host=host, port=port, label="robolab", verbose=False)
+        self.host = host
+        """Bind address."""
+        self.port: int = self.server.get_port()
+        """Port actually bound."""
+        self.server.gui.configure_theme(
+            show_share_button=False,
+            show_logo=False,
+            control_width="large",
+            brand_color=(31, 95, 191),
+        )
+        cam = self.server.initial_camera
+        cam.position = (0.55, -0.75, 0.65)
+        cam.look_at = (0.12, 0.0, 0.12)
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
+
+    @property
+    def port_moved(self) -> bool:
+        """True when the requested port was busy and another one was bound."""
+        return self.requested_port not in (0, self.port)
+
+    @property
+    def url(self) -> str:
+        """The address to open on this machine."""
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.port}/"
+
+    def lan_urls(self) -> list[str]:
+        """Addresses students on the LAN type (only when bound to 0.0.0.0)."""
+        if self.host not in ("0.0.0.0", ""):
+            return []
+        return [f"http://{a}:{self.port}/" for a in lan_addresses()]
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        try:
+            session = Session(client, robot=self.robot_path, name=f"client-{client.client_id}")
+        except Exception:
+            _log.exception("robolab: could not build the studio for client %s", client.client_id)
+            return
+        with self._lock:
+            stale = client.client_id in self._gone
+            if stale:
+                self._gone.discard(client.client_id)
+            else:
+                self.sessions[client.client_id] = session
+                self.connects += 1
+            self._changed.notify_all()
+        if stale:  # the tab closed while its studio was being built
+            session.close()
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            session = self.sessions.pop(client.client_id, None)
+            if session is None:
+                self._gone.add(client.client_id)
+            self._changed.notify_all()
+        if session is not None:
+            session.close()
+
+    def wait_sessions(self, count: int, timeout: float = 30.0) -> list[Session]:
+        """Block until ``count`` sessions are live; return them (oldest first)."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            while len(self.sessions) < count:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._changed.wait(left)
+            return [self.sessions[k] for k in sorted(self.sessions)]
+
+    def wait_no_sessions(self, timeout: float = 10.0) -> bool:
+        """Block until every session closed; False on timeout."""
+        with self._lock:
+            return self._changed.wait_for(lambda: not self.sessions, timeout)
+
+    def stop(self) -> None:
+        """Close every session and stop the server."""
+        with self._lock:
+            sessions = list(self.sessions.values())
+            self.sessions.clear()
+        for s in sessions:
+            s.close()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()
+
+    def __enter__(self) -> Studio:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()

@@ -1,0 +1,108 @@
+"""Shared fixtures: a studio on a free port, and one Chromium per test session.
+
+Browser tests are marked ``@pytest.mark.browser``. When Playwright or Debian's Chromium is
+missing they are skipped, unless ``ROBOLAB_REQUIRE_BROWSER=1`` (set by ``.ci/run``), in
+which case the fixture errors so CI cannot pass without running them.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+"""Launch flags for Debian's Chromium under Playwright (viser-notes.md)."""
+
+VIEWPORT = {"width": 1440, "height": 900}
+"""Browser window size of the browser tests and screenshots."""
+
+
+def _require_browser() -> bool:
+    return os.environ.get("ROBOLAB_REQUIRE_BROWSER", "") not in ("", "0")
+
+
+def _no_browser(reason: str) -> None:
+    if _require_browser():
+        pytest.fail(f"ROBOLAB_REQUIRE_BROWSER=1 but {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
+@pytest.fixture
+def studio() -> Iterator[Any]:
+    """A running :class:`robolab.app.Studio` on a free port of 127.0.0.1 (stopped after)."""
+    from robolab.app import Studio
+
+    s = Studio(host="127.0.0.1", port=0)
+    try:
+        yield s
+    finally:
+        s.stop()
+
+
+@pytest.fixture(scope="session")
+def chromium() -> Iterator[Any]:
+    """One headless Chromium (Playwright) shared by every browser test of the run."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _no_browser("Playwright is not installed (pip install playwright)")
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        _no_browser("Chromium is not installed (apt-get install chromium)")
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+@pytest.fixture
+def artifacts() -> Path | None:
+    """Directory for screenshots (env ROBOLAB_ARTIFACTS), or None when unset."""
+    d = os.environ.get("ROBOLAB_ARTIFACTS")
+    if not d:
+        return None
+    path = Path(d)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@pytest.fixture
+def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
+    """Open the studio in a fresh browser context; returns the page once it says ready.
+
+    Each call is a separate context (its own cookies and storage), i.e. another student.
+    """
+    from robolab.app.panels import STATUS_ID
+
+    contexts: list[Any] = []
+
+    def open_page(timeout_ms: float = 60_000) -> Any:
+        ctx = chromium.new_context(viewport=VIEWPORT)
+        contexts.append(ctx)
+        page = ctx.new_page()
+        page.goto(studio.url)
+        page.wait_for_selector(
+            f'#{STATUS_ID}[data-state="ready"][data-robot="1"]', timeout=timeout_ms
+        )
+        return page
+
+    try:
+        yield open_page
+    finally:
+        for ctx in contexts:
+            ctx.close()
