@@ -1,0 +1,846 @@
+"""Forward-dynamics simulation at a fixed rate: ``simulate()`` and the step-wise ``Simulator``.
+
+Each step (dt = 1 ms by default) the controller's law computes a command from the state at
+the start of the step (zero-order hold, as a 1 kHz digital controller), the drives turn it
+into joint torques (voltage -> torque with back-EMF, saturation at the effort limit,
+viscous friction), pinocchio's ``aba`` gives theta'' = D^-1 (tau - C - G - F) (176.49 solved
+for the acceleration, rotor inertia as armature), and the state is advanced by
+
+- ``integrator="euler"`` (default): semi-implicit (symplectic) Euler,
+  v += dt theta''; theta += dt v, one ``aba`` per step;
+- ``integrator="rk4"``: classical Runge-Kutta on (theta, v) with the command held, four
+  ``aba`` per step (the tests' reference integrator).
+
+Divergence (a non-finite state or a joint speed above ``runaway_velocity``) stops the run.
+Decision: it does **not** raise. ``simulate()`` and ``Simulator.step()`` return the
+trajectory up to the last good sample with ``failure`` set to a
+:class:`robolab.errors.SimulationError` whose message says when, which joint and what to try;
+``Trajectory.raise_for_failure()`` raises it. A studio shows the message and keeps the last
+good frame; a notebook can inspect the data that led to the blow-up. (Bad *arguments* still
+raise the robolab error family at once.)
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError, SimulationError, check_number
+from .controllers import Cartesian, ComputedTorque, IndependentJoint, Law, _CTLaw
+from .dynamics import Drive, drives_for
+from .robots import Robot
+from .trajectory import CartesianReference, CartesianSamples, JointReference, JointSamples
+
+__all__ = ["SimState", "Simulator", "Trajectory", "simulate"]
+
+Controller = IndependentJoint | ComputedTorque | Cartesian
+Reference = JointReference | CartesianReference
+
+_MAX_STEPS = 2_000_000
+_CHECK_EVERY = 16  # divergence check interval [steps]; NaN persists, so nothing is missed
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated run (or one chunk of a :class:`Simulator`), as arrays over samples.
+
+    Sample i is the state at time t[i] (the start of step i), the command the controller
+    issued for that step, the desired values at t[i] and the tracking error at t[i].
+    End-effector fields are computed on first access by forward kinematics (the 1 kHz loop
+    does not pay for them).
+    """
+
+    t: np.ndarray
+    """Time [s], shape (n,)."""
+    q: np.ndarray
+    """Joint coordinates theta [rad or m], shape (n, nv)."""
+    qd: np.ndarray
+    """Joint velocities theta' [rad/s or m/s], shape (n, nv)."""
+    tau: np.ndarray
+    """Joint torques applied by the drives after saturation [N m or N], shape (n, nv)."""
+    command: np.ndarray
+    """Controller output before the drives: motor voltage [V] or joint torque [N m]."""
+    command_unit: Literal["V", "N m"]
+    """Unit of :attr:`command`: "V" (independent joint) or "N m" (computed torque, Cartesian)."""
+    errors: np.ndarray
+    """Tracking error, shape (n, m): theta_d - theta [rad] per joint, or [e_p; e_o] [m, rad]
+    on the Cartesian task axes (e_p = p_d - p, errata)."""
+    error_labels: tuple[str, ...]
+    """Name of each error column (joint names, or task axes "x", ..., "rz")."""
+    saturated: np.ndarray
+    """Whether each joint's torque was clipped at its effort limit, shape (n, nv) bool."""
+    q_des: np.ndarray | None
+    """Desired joint coordinates theta_d [rad or m] (joint references; else None)."""
+    qd_des: np.ndarray | None
+    """Desired joint velocities [rad/s or m/s] (joint references; else None)."""
+    manipulability: np.ndarray | None
+    """Manipulability sqrt(det(J J^T)) of the task Jacobian (Cartesian control; else None)."""
+    warnings: tuple[str, ...]
+    """Things to tell the student: saturation, joint limits, near singularity, design notes."""
+    failure: SimulationError | None
+    """Why the run stopped early (divergence), or None when it completed."""
+    joint_names: tuple[str, ...]
+    """Controlled joint names (columns of q, qd, tau)."""
+    dt: float
+    """Integration step [s]."""
+    p_des: np.ndarray | None = field(default=None, repr=False)
+    """Desired end-effector position [m] (Cartesian references; else None), shape (n, 3)."""
+    R_des: np.ndarray | None = field(default=None, repr=False)
+    """Desired end-effector rotation (Cartesian references; else None), shape (n, 3, 3)."""
+    robot: Robot | None = field(default=None, repr=False, compare=False)
+    """The robot simulated (used for the lazy end-effector fields)."""
+
+    @property
+    def ok(self) -> bool:
+        """True when the run completed without diverging."""
+        return self.failure is None
+
+    def raise_for_failure(self) -> None:
+        """Raise :attr:`failure` if the run diverged."""
+        if self.failure is not None:
+            raise self.failure
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def _fk(self, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        robot = self.robot
+        n = thetas.shape[0]
+        P = np.empty((n, 3))
+        Rs = np.empty((n, 3, 3))
+        if robot is None:
+            P[:], Rs[:] = np.nan, np.nan
+            return P, Rs
+        model = robot.model
+        data = model.createData()
+        fid = robot.ee_frame_id
+        conv = robot.has_continuous
+        for i in range(n):
+            pq = robot.to_pinocchio(thetas[i]) if conv else thetas[i]
+            pin.forwardKinematics(model, data, pq)
+            M = pin.updateFramePlacement(model, data, fid)
+            P[i] = M.translation
+            Rs[i] = M.rotation
+        return P, Rs
+
+    @functools.cached_property
+    def _ee(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._fk(self.q)
+
+    @functools.cached_property
+    def _ee_des(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.p_des is not None and self.R_des is not None:
+            return self.p_des, self.R_des
+        if self.q_des is None:  # pragma: no cover - one of the two is always set
+            n = len(self)
+            return np.full((n, 3), np.nan), np.full((n, 3, 3), np.nan)
+        return self._fk(self.q_des)
+
+    @property
+    def ee_position(self) -> np.ndarray:
+        """Actual end-effector position p [m], shape (n, 3) (forward kinematics, lazy)."""
+        return self._ee[0]
+
+    @property
+    def ee_rotation(self) -> np.ndarray:
+        """Actual end-effector rotation [n s a], shape (n, 3, 3) (lazy)."""
+        return self._ee[1]
+
+    @property
+    def ee_position_des(self) -> np.ndarray:
+        """Desired end-effector position [m], shape (n, 3): p_d, or FK(theta_d) (lazy)."""
+        return self._ee_des[0]
+
+    @property
+    def ee_rotation_des(self) -> np.ndarray:
+        """Desired end-effector rotation, shape (n, 3, 3) (lazy)."""
+        return self._ee_des[1]
+
+
+@dataclass(frozen=True)
+class SimState:
+    """A snapshot of a :class:`Simulator` (what the studio draws each frame)."""
+
+    t: float
+    """Time [s]."""
+    q: np.ndarray
+    """Joint coordinates theta [rad or m]."""
+    qd: np.ndarray
+    """Joint velocities [rad/s or m/s]."""
+    tau: np.ndarray
+    """Joint torques of the last step [N m or N] (zeros before the first step)."""
+    error: np.ndarray
+    """Tracking error of the last step (joint [rad] or Cartesian [m, rad]); zeros before."""
+    ee_position: np.ndarray
+    """End-effector position [m]."""
+    ee_rotation: np.ndarray
+    """End-effector rotation [n s a]."""
+    manipulability: float | None
+    """Task manipulability at the last step (Cartesian control; else None)."""
+    near_singular: bool
+    """True when the manipulability is below the controller's warning level."""
+    failure: SimulationError | None
+    """Set once the simulation has diverged."""
+
+
+class Simulator:
+    """Step-wise simulation for an interactive worker (e.g. one per student at 30 fps).
+
+    ``step(n)`` advances n steps of ``dt`` and returns them as a :class:`Trajectory` chunk;
+    ``state`` is the latest snapshot; ``set_reference`` / ``set_controller`` change the task
+    without resetting the arm; ``reset`` starts over. Not thread-safe: one worker owns it.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        controller: Controller,
+        reference: Reference,
+        *,
+        drives: Drive | Sequence[Drive] | None = None,
+        dt: float = 1e-3,
+        integrator: Literal["euler", "rk4"] = "euler",
+        theta0: np.ndarray | None = None,
+        v0: np.ndarray | None = None,
+        runaway_velocity: float = 100.0,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise SimulationError(
+                f"robot must be a Robot from robolab.arm.load_robot (got {type(robot).__name__})"
+            )
+        self._robot = robot
+        self._dt = check_number("dt", dt, unit="s", high=0.1)
+        if integrator not in ("euler", "rk4"):
+            raise SimulationError(f"integrator must be 'euler' or 'rk4' (got {integrator!r})")
+        self._integrator = integrator
+        self._runaway = check_number("runaway_velocity", runaway_velocity, unit="rad/s", high=1e9)
+        self._drives = drives_for(robot, drives)
+        self._check_controller(controller)
+        self._check_reference(reference, controller)
+        self._controller = controller
+        self._reference = reference
+        nv = robot.nv
+        # The plant: the URDF's dynamics plus the drives' reflected rotor inertia.
+        self._plant = pin.Model(robot.model)
+        self._plant.armature = np.array([d.reflected_inertia for d in self._drives])
+        self._pdata = self._plant.createData()
+        ds = self._drives
+        self._lim = np.array([d.effort_limit for d in ds], dtype=float)
+        self._Bp = np.array([d.reflected_friction for d in ds])
+        self._tpv = np.array([d.torque_per_volt for d in ds])
+        self._bemf = np.array([d.back_emf_damping for d in ds])
+        self._vlim = np.array([d.voltage_limit for d in ds])
+        self._x = np.zeros(2 * nv)
+        self._q = self._x[:nv]
+        self._v = self._x[nv:]
+        self._pq = self._q if not robot.has_continuous else np.zeros(robot.model.nq)
+        self._warned: set[str] = set()
+        self._init_theta = theta0
+        self._init_v = v0
+        self.reset(theta0, v0)
+
+    # -- checks ---------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_controller(controller) -> None:
+        if not isinstance(controller, IndependentJoint | ComputedTorque | Cartesian):
+            raise SimulationError(
+                "controller must be an IndependentJoint, ComputedTorque or Cartesian "
+                f"(got {type(controller).__name__})"
+            )
+
+    def _check_reference(self, reference, controller) -> None:
+        robot = self._robot
+        if isinstance(controller, Cartesian):
+            if not isinstance(reference, CartesianReference):
+                raise SimulationError(
+                    "Cartesian control follows a Cartesian reference (CartesianHold, "
+                    f"CartesianLine, CartesianPath); got {type(reference).__name__}"
+                )
+            return
+        if not isinstance(reference, JointReference):
+            raise SimulationError(
+                f"{type(controller).__name__} follows a joint-space reference (JointHold, "
+                f"JointQuintic, JointPath, JointSine); got {type(reference).__name__}"
+            )
+        if reference.nv != robot.nv:
+            raise SimulationError(
+                f"the reference has {reference.nv} joints but {robot.name!r} has {robot.nv} "
+                f"({', '.join(robot.joint_names)})"
+            )
+
+    # -- properties -----------------------------------------------------------------------
+
+    @property
+    def robot(self) -> Robot:
+        """The robot simulated."""
+        return self._robot
+
+    @property
+    def drives(self) -> tuple[Drive, ...]:
+        """One drive per joint (effort limits filled in)."""
+        return self._drives
+
+    @property
+    def controller(self) -> Controller:
+        """The controller configuration."""
+        return self._controller
+
+    @property
+    def reference(self) -> Reference:
+        """The reference followed."""
+        return self._reference
+
+    @property
+    def law(self) -> Law:
+        """The compiled controller (gains, warnings)."""
+        return self._law
+
+    @property
+    def dt(self) -> float:
+        """Integration step [s]."""
+        return self._dt
+
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self._k * self._dt
+
+    @property
+    def failure(self) -> SimulationError | None:
+        """Set once the simulation has diverged (cleared by :meth:`reset`)."""
+        return self._failure
+
+    @property
+    def state(self) -> SimState:
+        """Snapshot of the current state with the end-effector pose."""
+        robot = self._robot
+        q = self._q.copy()
+        model = robot.model
+        data = model.createData()
+        pq = robot.to_pinocchio(q)
+        pin.forwardKinematics(model, data, pq)
+        M = pin.updateFramePlacement(model, data, robot.ee_frame_id)
+        w = self._last_w
+        thr = getattr(self._law, "warn_threshold", None)
+        return SimState(
+            t=self.t,
+            q=q,
+            qd=self._v.copy(),
+            tau=self._last_tau.copy(),
+            error=self._last_err.copy(),
+            ee_position=np.array(M.translation),
+            ee_rotation=np.array(M.rotation),
+            manipulability=w,
+            near_singular=bool(w is not None and thr is not None and w < thr),
+            failure=self._failure,
+        )
+
+    # -- control --------------------------------------------------------------------------
+
+    def reset(self, theta0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
+        """Back to t = 0 at theta0 (default: the reference's start, or the robot's home for a
+        Cartesian reference) with velocity v0 (default 0)."""
+        robot = self._robot
+        nv = robot.nv
+        if theta0 is None:
+            theta0 = self._init_theta
+        if v0 is None:
+            v0 = self._init_v
+        if theta0 is None:
+            if isinstance(self._reference, JointReference):
+                theta0 = self._reference.at(0.0)
+            else:
+                theta0 = robot.home
+        th = np.array(theta0, dtype=float).reshape(-1)
+        if th.shape != (nv,) or not np.all(np.isfinite(th)):
+            raise ParameterError(
+                f"theta0 must be {nv} finite numbers, one per joint of {robot.name!r} "
+                f"(got {np.asarray(theta0).tolist()})",
+                "theta0",
+            )
+        vv = np.zeros(nv) if v0 is None else np.array(v0, dtype=float).reshape(-1)
+        if vv.shape != (nv,) or not np.all(np.isfinite(vv)):
+            raise ParameterError(
+                f"v0 must be {nv} finite numbers [rad/s] (got {np.asarray(v0).tolist()})", "v0"
+            )
+        self._q[:] = th
+        self._v[:] = vv
+        self._sync_pq()
+        self._k = 0
+        self._failure: SimulationError | None = None
+        self._warned = set()
+        self._last_tau = np.zeros(nv)
+        self._last_w: float | None = None
+        self._law = self._controller.make(robot, self._drives, self._dt, th.copy())
+        m = len(self._law.labels)
+        self._last_err = np.zeros(m)
+        self._pending = list(self._law.warnings) + self._stiffness_warnings(th)
+
+    def set_reference(self, reference: Reference) -> None:
+        """Follow ``reference`` from the next step on (time and state are kept)."""
+        self._check_reference(reference, self._controller)
+        self._reference = reference
+
+    def set_controller(self, controller: Controller) -> None:
+        """Switch controller from the next step on (recompiled at the current state)."""
+        self._check_controller(controller)
+        self._check_reference(self._reference, controller)
+        self._controller = controller
+        self._law = controller.make(self._robot, self._drives, self._dt, self._q.copy())
+        self._last_err = np.zeros(len(self._law.labels))
+        self._pending += list(self._law.warnings)
+
+    def _sync_pq(self) -> None:
+        robot = self._robot
+        if robot.has_continuous:
+            self._pq[:] = robot.to_pinocchio(self._q)
+
+    def _stiffness_warnings(self, theta: np.ndarray) -> list[str]:
+        D = np.diag(pin.crba(self._plant, self._pdata, self._robot.to_pinocchio(theta)))
+        damping = self._Bp + (self._bemf if self._law.output == "voltage" else 0.0)
+        out = []
+        for name, b, J in zip(self._robot.joint_names, damping, D, strict=True):
+            r = self._dt * b / J if J > 0 else math.inf
+            if r > 0.5:
+                out.append(
+                    f"joint {name!r}: drive damping b/J = {b / J:.4g} 1/s is stiff for dt = "
+                    f"{self._dt:g} s (dt b/J = {r:.3g} > 0.5): expect inaccuracy or divergence; "
+                    "lower dt or the friction"
+                )
+        return out
+
+    # -- stepping -------------------------------------------------------------------------
+
+    def step(self, n: int = 1) -> Trajectory:
+        """Advance ``n`` steps; return them (n samples, fewer if the run diverged)."""
+        n = int(check_number("n", n, low=0, low_open=False, high=_MAX_STEPS))
+        return self._advance(n, integrate_last=True)
+
+    def run(self, duration: float) -> Trajectory:
+        """Advance ``duration`` seconds and include the final state: round(duration/dt) + 1
+        samples from the current time (what :func:`simulate` returns)."""
+        d = check_number("duration", duration, unit="s", high=_MAX_STEPS * self._dt)
+        n = max(1, round(d / self._dt))
+        if n + 1 > _MAX_STEPS:
+            raise ParameterError(
+                f"duration / dt must be at most {_MAX_STEPS} steps (got {n})", "duration"
+            )
+        return self._advance(n + 1, integrate_last=False)
+
+    def _advance(self, n: int, integrate_last: bool) -> Trajectory:
+        robot, nv, dt = self._robot, self._robot.nv, self._dt
+        if self._failure is not None or n == 0:
+            return self._empty_chunk()
+        k0 = self._k
+        ts = (k0 - 1 + np.arange(n + 1)) * dt  # sample 0 is the step before (for differences)
+        samples = self._reference.sample(ts)
+        law = self._law
+        law.set_reference(samples)
+        is_cart = isinstance(samples, CartesianSamples)
+        if is_cart:
+            law.reset()
+        X = np.empty((n, 2 * nv))
+        U = np.empty((n, nv))
+        if self._integrator == "euler":
+            done, msg = self._run_euler(n, X, U, integrate_last)
+        else:
+            done, msg = self._run_rk4(n, X, U, integrate_last)
+        # Trim any non-finite / runaway rows recorded between two checks.
+        good = np.all(np.isfinite(X[:done]), axis=1) & np.all(
+            np.abs(X[:done, nv:]) <= self._runaway, axis=1
+        )
+        if not good.all():
+            done = int(np.argmin(good))
+        X, U = X[:done], U[:done]
+        t = (k0 + np.arange(done)) * dt
+        steps_taken = done if (integrate_last or msg is not None) else max(done - 1, 0)
+        self._k = k0 + (steps_taken if msg is None else done)
+        q, qd = X[:, :nv], X[:, nv:]
+        T = self._applied_torque(U, qd)
+        if is_cart:
+            errors = np.array(law.errors[:done]).reshape(done, -1)
+            manip = np.array(law.manip[:done], dtype=float)
+            q_des = qd_des = None
+            p_des, R_des = samples.p[1 : done + 1], samples.R[1 : done + 1]
+        else:
+            assert isinstance(samples, JointSamples)
+            q_des = samples.q[1 : done + 1]
+            qd_des = samples.qd[1 : done + 1]
+            errors = q_des - q
+            manip = None
+            p_des = R_des = None
+        saturated = self._saturation(U, qd)
+        new = self._pending
+        self._pending = []
+        new += self._event_warnings(t, q, saturated, manip)
+        if msg is not None:
+            self._failure = SimulationError(msg)
+        if done:
+            self._last_tau = T[-1].copy()
+            self._last_err = errors[-1].copy()
+            self._last_w = float(manip[-1]) if manip is not None and manip.size else None
+        return Trajectory(
+            t=t,
+            q=q,
+            qd=qd,
+            tau=T,
+            command=U,
+            command_unit="V" if law.output == "voltage" else "N m",
+            errors=errors,
+            error_labels=tuple(law.labels),
+            saturated=saturated,
+            q_des=q_des,
+            qd_des=qd_des,
+            manipulability=manip,
+            warnings=tuple(new),
+            failure=self._failure,
+            joint_names=robot.joint_names,
+            dt=dt,
+            p_des=p_des,
+            R_des=R_des,
+            robot=robot,
+        )
+
+    def _empty_chunk(self) -> Trajectory:
+        nv = self._robot.nv
+        m = len(self._law.labels)
+        cart = isinstance(self._controller, Cartesian)
+        z = np.empty((0, nv))
+        return Trajectory(
+            t=np.empty(0),
+            q=z,
+            qd=z.copy(),
+            tau=z.copy(),
+            command=z.copy(),
+            command_unit="V" if self._law.output == "voltage" else "N m",
+            errors=np.empty((0, m)),
+            error_labels=tuple(self._law.labels),
+            saturated=np.zeros((0, nv), dtype=bool),
+            q_des=None if cart else z.copy(),
+            qd_des=None if cart else z.copy(),
+            manipulability=np.empty(0) if cart else None,
+            warnings=(),
+            failure=self._failure,
+            joint_names=self._robot.joint_names,
+            dt=self._dt,
+            p_des=np.empty((0, 3)) if cart else None,
+            R_des=np.empty((0, 3, 3)) if cart else None,
+            robot=self._robot,
+        )
+
+    def _saturation(self, U: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        if self._law.output == "torque":
+            raw = U
+        else:
+            raw = self._tpv * np.clip(U, -self._vlim, self._vlim) - self._bemf * qd
+        return np.abs(raw) > self._lim
+
+    def _warn_once(self, key: str, text: str, out: list[str]) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            out.append(text)
+
+    def _event_warnings(self, t, q, saturated, manip) -> list[str]:
+        robot = self._robot
+        out: list[str] = []
+        if t.size == 0:
+            return out
+        unit = {"prismatic": ("N", "m")}
+        for j, name in enumerate(robot.joint_names):
+            tu, lu = unit.get(robot.joint_kinds[j], ("N m", "rad"))
+            col = saturated[:, j]
+            if col.any():
+                i = int(np.argmax(col))
+                self._warn_once(
+                    f"sat{j}",
+                    f"joint {name!r} reached its effort limit {self._lim[j]:g} {tu} at "
+                    f"t = {t[i]:.3f} s: the torque is clipped, so the error dynamics no longer "
+                    "hold",
+                    out,
+                )
+            lo, hi = robot.lower[j], robot.upper[j]
+            outside = (q[:, j] < lo - 1e-9) | (q[:, j] > hi + 1e-9)
+            if outside.any():
+                i = int(np.argmax(outside))
+                self._warn_once(
+                    f"lim{j}",
+                    f"joint {name!r} left its limits [{lo:.4g}, {hi:.4g}] {lu} at "
+                    f"t = {t[i]:.3f} s (the simulation does not stop it)",
+                    out,
+                )
+        if manip is not None and manip.size:
+            thr = self._law.warn_threshold  # type: ignore[attr-defined]
+            low = manip < thr
+            if low.any():
+                i = int(np.argmax(low))
+                self._warn_once(
+                    "sing",
+                    f"t = {t[i]:.3f} s: manipulability {manip[i]:.3g} is below {thr:g}: the arm "
+                    "is approaching a singular configuration (the Jacobian is losing rank)",
+                    out,
+                )
+            elif "sing" in self._warned and manip[-1] > 2 * thr:
+                self._warned.discard("sing")  # away from it again: warn on the next approach
+        return out
+
+    def _divergence(self, t: float) -> str | None:
+        return self._divergence_of(self._v, self._x, t)
+
+    def _divergence_of(self, v: np.ndarray, x: np.ndarray, t: float) -> str | None:
+        vmax = float(np.abs(v).max()) if v.size else 0.0
+        if vmax <= self._runaway:
+            return None
+        names = self._robot.joint_names
+        if not np.all(np.isfinite(x)):
+            bad = int(np.argmax(~np.isfinite(v))) if not np.all(np.isfinite(v)) else 0
+            return (
+                f"simulation diverged at t = {t:.3f} s: the state of joint {names[bad]!r} is not "
+                "finite (NaN); lower the gains, check the model or use a smaller dt"
+            )
+        j = int(np.argmax(np.abs(v)))
+        return (
+            f"simulation diverged at t = {t:.3f} s: joint {names[j]!r} speed {abs(v[j]):.3g} "
+            f"rad/s exceeds {self._runaway:g} rad/s (runaway); lower the gains, check the model "
+            "or use a smaller dt"
+        )
+
+    def _applied_torque(self, U: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        # The drives are memoryless, so the applied torque is recomputed from the command and
+        # the velocity after the loop (exactly what the loop applied; saves a copy per step).
+        if self._law.output == "torque":
+            raw = U
+        else:
+            raw = self._tpv * np.clip(U, -self._vlim, self._vlim) - self._bemf * qd
+        return np.clip(raw, -self._lim, self._lim)
+
+    def _buffers(self):
+        # Two state buffers z = [q; v; a] used alternately: semi-implicit Euler
+        #   v' = v + dt a,  q' = q + dt v' = q + dt v + dt^2 a
+        # is then ONE matrix product x' = M z written into the other buffer (fewer numpy calls
+        # per step than four vector updates; this loop is what the benchmark measures).
+        nv = self._robot.nv
+        dt = self._dt
+        eye = np.eye(nv)
+        zero = np.zeros((nv, nv))
+        M = np.block([[eye, dt * eye, dt * dt * eye], [zero, eye, dt * eye]])
+        zs = (np.zeros(3 * nv), np.zeros(3 * nv))
+        zs[0][: 2 * nv] = self._x
+        conv = self._robot.has_continuous
+        views = []
+        for z in zs:
+            q = z[:nv]
+            views.append((z, z[: 2 * nv], q, z[nv : 2 * nv], z[2 * nv :], self._pq if conv else q))
+        return M, views
+
+    def _run_euler(self, n, X, U, integrate_last):
+        if isinstance(self._law, _CTLaw):
+            return self._run_euler_ct(n, X, U, integrate_last)
+        law = self._law
+        M, views = self._buffers()
+        m, d = self._plant, self._pdata
+        aba, dot = pin.aba, np.dot
+        world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
+        mn, mx, mul = np.minimum, np.maximum, np.multiply
+        nv = self._robot.nv
+        hi = self._lim
+        lo = -hi
+        Bp = self._Bp
+        fric = bool(np.any(Bp != 0.0))
+        voltage = law.output == "voltage"
+        tpv, bemf = self._tpv, self._bemf
+        vhi = self._vlim
+        vlo = -vhi
+        vclip = bool(np.any(np.isfinite(vhi)))
+        conv = self._robot.has_continuous
+        tau = np.empty(nv)
+        tmp = np.empty(nv)
+        k0, dt = self._k, self._dt
+        last = n - 1
+        cur = 0
+        msg = None
+        done = n
+        for i in range(n):
+            z, x, q, v, acc, pq = views[cur]
+            X[i] = x
+            u = law(i, x, q, v, pq)
+            U[i] = u
+            if i == last and not integrate_last:
+                break
+            if voltage:
+                if vclip:
+                    mn(u, vhi, out=tau)
+                    mx(tau, vlo, out=tau)
+                    mul(tau, tpv, out=tau)
+                else:
+                    mul(u, tpv, out=tau)
+                tau -= mul(bemf, v, out=tmp)  # N K_t (e_m - K_b N theta') / R
+                mn(tau, hi, out=tau)
+            else:
+                mn(u, hi, out=tau)
+            mx(tau, lo, out=tau)
+            if fric:
+                tau -= mul(Bp, v, out=tmp)  # viscous friction N^2 B_m theta'
+            acc[:] = aba(m, d, pq, v, tau, world)
+            cur = 1 - cur
+            dot(M, z, out=views[cur][1])
+            if conv:
+                self._pq[:] = self._robot.to_pinocchio(views[cur][2])
+            if i % _CHECK_EVERY == _CHECK_EVERY - 1:
+                msg = self._divergence_of(views[cur][3], views[cur][1], (k0 + i + 1) * dt)
+                if msg is not None:
+                    done = i + 1
+                    break
+        self._x[:] = views[cur][1]
+        if msg is None:
+            msg = self._divergence((k0 + n) * dt)
+        return done, msg
+
+    def _run_euler_ct(self, n, X, U, integrate_last):
+        # The computed-torque law inlined (same arithmetic as _CTLaw.__call__): the friction
+        # product B theta' is shared between the controller's F(theta') and the plant's
+        # friction because both come from the same drives (the model error only perturbs
+        # masses and inertias).
+        law = self._law
+        assert isinstance(law, _CTLaw)
+        M, views = self._buffers()
+        m, d = self._plant, self._pdata
+        mc, dc = law._model, law._data
+        aba, rnea, dot = pin.aba, pin.rnea, np.dot
+        world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
+        mn, mx, mul, sub = np.minimum, np.maximum, np.multiply, np.subtract
+        nv = self._robot.nv
+        hi = self._lim
+        lo = -hi
+        Bp = self._Bp
+        fric = bool(np.any(Bp != 0.0))  # law._B == Bp: both are N^2 B_m of the same drives
+        G, ff = law._G, law._ff
+        inverse_dynamics = law.mode == "inverse_dynamics"
+        conv = self._robot.has_continuous
+        buf = np.empty(nv)
+        tau = np.empty(nv)
+        fv = np.empty(nv)
+        k0, dt = self._k, self._dt
+        last = n - 1
+        cur = 0
+        msg = None
+        done = n
+        for i in range(n):
+            z, x, _, v, acc, pq = views[cur]
+            X[i] = x
+            dot(G, x, out=buf)
+            sub(ff[i + 1], buf, out=buf)
+            if inverse_dynamics:
+                u = rnea(mc, dc, pq, v, buf)  # 176.50: D v + C + G
+                if fric:
+                    u += mul(Bp, v, out=fv)  # + F(theta')
+            else:
+                u = buf  # 176.49 on the desired path (precomputed) + PD
+                if fric:
+                    mul(Bp, v, out=fv)
+            U[i] = u
+            if i == last and not integrate_last:
+                break
+            mn(u, hi, out=tau)
+            mx(tau, lo, out=tau)
+            if fric:
+                sub(tau, fv, out=tau)
+            acc[:] = aba(m, d, pq, v, tau, world)
+            cur = 1 - cur
+            dot(M, z, out=views[cur][1])
+            if conv:
+                self._pq[:] = self._robot.to_pinocchio(views[cur][2])
+            if i % _CHECK_EVERY == _CHECK_EVERY - 1:
+                msg = self._divergence_of(views[cur][3], views[cur][1], (k0 + i + 1) * dt)
+                if msg is not None:
+                    done = i + 1
+                    break
+        self._x[:] = views[cur][1]
+        if msg is None:
+            msg = self._divergence((k0 + n) * dt)
+        return done, msg
+
+    def _run_rk4(self, n, X, U, integrate_last):
+        law = self._law
+        robot = self._robot
+        x, q, v, pq = self._x, self._q, self._v, self._pq
+        m, d = self._plant, self._pdata
+        dt = self._dt
+        hi = self._lim
+        Bp = self._Bp
+        voltage = law.output == "voltage"
+        tpv, bemf, vlim = self._tpv, self._bemf, self._vlim
+        conv = robot.has_continuous
+        k0 = self._k
+
+        def drive(u, vs):
+            tau = tpv * np.clip(u, -vlim, vlim) - bemf * vs if voltage else u
+            return np.clip(tau, -hi, hi)
+
+        def acc(u, qs, vs):
+            pqs = robot.to_pinocchio(qs) if conv else qs
+            return np.array(pin.aba(m, d, pqs, vs, drive(u, vs) - Bp * vs))
+
+        last = n - 1
+        for i in range(n):
+            X[i] = x
+            u = np.array(law(i, x, q, v, pq))
+            U[i] = u
+            if i == last and not integrate_last:
+                break
+            q0, v0 = q.copy(), v.copy()
+            a1 = acc(u, q0, v0)
+            v2 = v0 + 0.5 * dt * a1
+            a2 = acc(u, q0 + 0.5 * dt * v0, v2)
+            v3 = v0 + 0.5 * dt * a2
+            a3 = acc(u, q0 + 0.5 * dt * v2, v3)
+            v4 = v0 + dt * a3
+            a4 = acc(u, q0 + dt * v3, v4)
+            q[:] = q0 + dt / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4)
+            v[:] = v0 + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            if conv:
+                self._sync_pq()
+            msg = self._divergence((k0 + i + 1) * dt)
+            if msg is not None:
+                return i + 1, msg
+        return n, None
+
+
+def simulate(
+    robot: Robot,
+    controller: Controller,
+    reference: Reference,
+    duration: float,
+    dt: float = 1e-3,
+    *,
+    drives: Drive | Sequence[Drive] | None = None,
+    integrator: Literal["euler", "rk4"] = "euler",
+    theta0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    runaway_velocity: float = 100.0,
+) -> Trajectory:
+    """Run ``controller`` on ``robot`` following ``reference`` for ``duration`` seconds.
+
+    Returns round(duration/dt) + 1 samples from t = 0 (fewer, with ``failure`` set, if the
+    run diverged: see the module docstring). ``theta0`` defaults to the reference's start
+    (joint references) or the robot's home (Cartesian references); ``drives`` to robolab's
+    default drive per joint (:func:`robolab.arm.drives_for`).
+    """
+    sim = Simulator(
+        robot,
+        controller,
+        reference,
+        drives=drives,
+        dt=dt,
+        integrator=integrator,
+        theta0=theta0,
+        v0=v0,
+        runaway_velocity=runaway_velocity,
+    )
+    return sim.run(duration)
