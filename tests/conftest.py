@@ -91,10 +91,12 @@ def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
 
     contexts: list[Any] = []
 
-    def open_page(timeout_ms: float = 60_000) -> Any:
+    def open_page(timeout_ms: float = 60_000, requests: list[str] | None = None) -> Any:
         ctx = chromium.new_context(viewport=VIEWPORT)
         contexts.append(ctx)
         page = ctx.new_page()
+        if requests is not None:
+            page.on("request", lambda req: requests.append(req.url))
         page.goto(studio.url)
         page.wait_for_selector(
             f'#{STATUS_ID}[data-state="ready"][data-robot="1"]', timeout=timeout_ms

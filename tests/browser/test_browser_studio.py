@@ -58,8 +58,9 @@ def drag_slider(page: Any, label: str, dx: float) -> None:
 
 
 def test_page_loads_with_panels_and_plots(open_studio: Any, studio: Any, artifacts: Any) -> None:
-    """The page shows the four panels, a non-empty root locus and a non-empty step response."""
-    page = open_studio()
+    """The page shows the panels and non-empty plots, fetches nothing off-site, has no share."""
+    requests: list[str] = []
+    page = open_studio(requests=requests)
     for text in ("Motor", "Specs", "Controller", "overshoot", "2 % settling"):
         assert page.get_by_text(text, exact=False).first.is_visible(), text
     traces = page.wait_for_function(PLOTLY_TRACES_JS, timeout=30_000).json_value()
@@ -70,6 +71,12 @@ def test_page_loads_with_panels_and_plots(open_studio: Any, studio: Any, artifac
     data = page.wait_for_function(UPLOT_DATA_JS, arg="Step response", timeout=30_000).json_value()
     assert len(data) == 9 and len(data[0]) > 50
     assert max(v for v in data[1] if v is not None) > 0.5  # the response rises towards 1
+    origin = studio.url.rstrip("/")
+    off_site = [
+        u for u in requests if not u.startswith((origin, "ws://127.0.0.1", "data:", "blob:"))
+    ]
+    assert off_site == []
+    assert page.locator("svg.tabler-icon-share").count() == 0
     if artifacts is not None:
         page.screenshot(path=str(artifacts / "studio.png"))
     (session,) = studio.wait_sessions(1)

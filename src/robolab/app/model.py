@@ -11,6 +11,7 @@ the panel it belongs to (``Frame.errors``); the studio then keeps the last good 
 from __future__ import annotations
 
 import html
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -51,8 +52,21 @@ GAIN_MODES = ("from specs", "manual")
 P_MATCH = ("w_nd (176.22)", "zeta_d")
 """What a P design matches: the chapter's w_nd (176.22) or the damping zeta_d."""
 
-SATURATION_STEPS = 1500
-"""Time steps of the clipped-amplifier simulation on the analysis time grid."""
+_NUMERIC_FAILURES = (ArithmeticError, np.linalg.LinAlgError, ValueError)
+"""What numpy/scipy raise on extreme but admissible values (overflow, NaN matrices)."""
+
+_log = logging.getLogger("robolab.app")
+
+
+def _numeric_message(stage: str, exc: BaseException) -> str:
+    # Admissible but extreme inputs (R = 1e-235) can overflow inside the math; the student
+    # gets a plain message and the log a line to report, never a traceback.
+    _log.warning("robolab: %s failed numerically: %s: %s", stage, type(exc).__name__, exc)
+    return (
+        f"cannot compute the {stage} with these values ({type(exc).__name__}: {exc}); "
+        "try values closer to a real motor"
+    )
+
 
 # Which panel shows an error about which input.
 _PANEL_OF = {name: "motor" for name in MOTOR_FIELDS} | {
@@ -62,7 +76,7 @@ _PANEL_OF = {name: "motor" for name in MOTOR_FIELDS} | {
     "Kd": "controller",
     "Ki": "controller",
     "extra_pole": "controller",
-    "d_ratio": "controller",
+    "extra pole ratio": "controller",
     "V_max": "simulation",
     "step": "simulation",
 }
@@ -289,7 +303,7 @@ def _manual_gains(inputs: Mapping[str, Any], controller: str) -> Gains:
 
 def _design(inputs: Mapping[str, Any], motor: Motor, spec: Spec, controller: str) -> Gains:
     if controller == "PID":
-        ratio = check_number("d_ratio", parse_number(inputs.get("d_ratio")), high=1e6)
+        ratio = check_number("extra pole ratio", parse_number(inputs.get("d_ratio")), high=1e6)
         return design(motor, spec, "PID", extra_pole=ratio * spec.sigma)
     if controller == "P":
         match = "zeta" if str(inputs.get("p_match")) == P_MATCH[1] else "wn"
@@ -357,8 +371,21 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
     controller = str(inputs.get("controller", "PD"))
     mode = str(inputs.get("gain_mode", GAIN_MODES[0]))
     full = bool(inputs.get("full", True))
-    motor_md = _motor_md(motor) if motor is not None else ""
-    spec_md = _spec_md(spec) if spec is not None else ""
+    motor_md = spec_md = ""
+    try:
+        motor_md = _motor_md(motor) if motor is not None else ""
+    except RobolabError as exc:
+        fail(exc, "motor")
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("motor", _numeric_message("motor readouts", exc))
+        motor = None
+    try:
+        spec_md = _spec_md(spec) if spec is not None else ""
+    except RobolabError as exc:
+        fail(exc, "specs")
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("specs", _numeric_message("spec readouts", exc))
+        spec = None
     gain_text: dict[str, str] = {}
     try:
         if controller not in CONTROLLERS:
@@ -373,7 +400,15 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
             gain_text = {"Kp": fmt(gains.Kp), "Kd": fmt(gains.Kd), "Ki": fmt(gains.Ki)}
     except RobolabError as exc:
         fail(exc, "controller")
-    gains_md = _gains_md(gains, mode) if gains is not None else ""
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("controller", _numeric_message("design", exc))
+        gains = None
+    gains_md = ""
+    try:
+        gains_md = _gains_md(gains, mode) if gains is not None else ""
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("controller", _numeric_message("controller readouts", exc))
+        gains = None
 
     base = dict(
         motor=motor,
@@ -391,6 +426,9 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
         a = analyze(motor, gains, full=full)
     except RobolabError as exc:
         errors["result"] = f"analysis failed: {exc}"
+        return Frame(errors=errors, **base)
+    except _NUMERIC_FAILURES as exc:
+        errors["result"] = _numeric_message("analysis", exc)
         return Frame(errors=errors, **base)
 
     warnings: list[str] = []
@@ -429,22 +467,30 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
                 errors["simulation"] = "the saturation simulation is not available in this build"
             except RobolabError as exc:
                 errors["simulation"] = str(exc)
+            except _NUMERIC_FAILURES as exc:
+                errors["simulation"] = _numeric_message("saturation simulation", exc)
 
-    result_md = _result_md(spec, a, warnings)
-    if spec is None and errors.get("specs"):
-        result_md = "Specs invalid: the result is shown without spec marks.\n\n" + result_md
-    locus = plots.locus_figure(a, spec)
-    step_pd = voltage_pd = dist_pd = None
-    link = None
-    if a.stable:
-        step_pd = plots.step_plot(a, spec, saturated)
-        voltage_pd = plots.voltage_plot(a, step if math.isfinite(step) else 1.0, v_max, saturated)
-        dist_pd = plots.disturbance_plot(a)
-        s = step if math.isfinite(step) else 1.0
-        theta = saturated.theta if saturated is not None else np.asarray(a.y, dtype=float)
-        tt = saturated.t if saturated is not None else np.asarray(a.t, dtype=float)
-        # Angles are motor-shaft angles; the link turns r times as far (176.1).
-        link = (np.asarray(tt, dtype=float), motor.r * s * np.asarray(theta, dtype=float))
+    try:
+        result_md = _result_md(spec, a, warnings)
+        if spec is None and errors.get("specs"):
+            result_md = "Specs invalid: the result is shown without spec marks.\n\n" + result_md
+        locus = plots.locus_figure(a, spec)
+        step_pd = voltage_pd = dist_pd = None
+        link = None
+        if a.stable:
+            step_pd = plots.step_plot(a, spec, saturated)
+            voltage_pd = plots.voltage_plot(
+                a, step if math.isfinite(step) else 1.0, v_max, saturated
+            )
+            dist_pd = plots.disturbance_plot(a)
+            s = step if math.isfinite(step) else 1.0
+            theta = saturated.theta if saturated is not None else np.asarray(a.y, dtype=float)
+            tt = saturated.t if saturated is not None else np.asarray(a.t, dtype=float)
+            # Angles are motor-shaft angles; the link turns r times as far (176.1).
+            link = (np.asarray(tt, dtype=float), motor.r * s * np.asarray(theta, dtype=float))
+    except _NUMERIC_FAILURES as exc:
+        errors["result"] = _numeric_message("plots", exc)
+        return Frame(errors=errors, **base)
     return Frame(
         analysis=a,
         errors=errors,

@@ -120,7 +120,10 @@ class LogField:
 
     def text_from_slider(self) -> str:
         """Copy the slider's position into the text box; return the new text."""
-        text = fmt(10.0 ** float(self.slider.value), 4)
+        pos = float(self.slider.value)
+        # The slider's own number box accepts typed exponents; keep them on the track
+        # (10**400 would overflow), and let a NaN through as "nan" for the panel message.
+        text = "nan" if math.isnan(pos) else fmt(10.0 ** min(max(pos, self.lo), self.hi), 4)
         with self._echo.suppressed():
             self.text.value = text
         return text

@@ -1,0 +1,102 @@
+"""CoalescingWorker: wakes during a run collapse into one more run with the newest values."""
+
+from __future__ import annotations
+
+import threading
+
+from robolab.app.worker import CoalescingWorker
+
+
+def test_wakes_during_a_run_collapse_into_exactly_one_more_run() -> None:
+    """Fifty wakes while a run is busy give one more run, and it sees the newest value."""
+    started = threading.Event()
+    release = threading.Event()
+    value = [0]
+    seen: list[int] = []
+
+    def job() -> None:
+        seen.append(value[0])
+        if len(seen) == 1:
+            started.set()
+            release.wait(30)
+
+    w = CoalescingWorker(job)
+    try:
+        w.wake()
+        assert started.wait(30)
+        for i in range(1, 51):
+            value[0] = i
+            w.wake()
+        release.set()
+        assert w.wait_idle(30)
+        assert seen == [0, 50]
+        assert w.runs == 2
+    finally:
+        w.close()
+
+
+def test_wakes_from_many_threads_end_with_a_run_after_the_last_write() -> None:
+    """However wakes from 8 threads interleave, the last run reads the final value."""
+    lock = threading.Lock()
+    state = {"value": -1}
+    seen: list[int] = []
+
+    def job() -> None:
+        with lock:
+            seen.append(state["value"])
+
+    w = CoalescingWorker(job)
+    barrier = threading.Barrier(8)
+
+    def writer(k: int) -> None:
+        barrier.wait()
+        for i in range(200):
+            with lock:
+                state["value"] = max(state["value"], k * 1000 + i)
+            w.wake()
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    try:
+        assert w.wait_idle(30)
+        assert seen[-1] == 7 * 1000 + 199
+        assert len(seen) <= 8 * 200
+    finally:
+        w.close()
+
+
+def test_a_failing_job_does_not_stop_the_worker() -> None:
+    """An exception in one run is logged and the next wake still runs the job."""
+    calls: list[int] = []
+
+    def job() -> None:
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("boom")
+
+    w = CoalescingWorker(job)
+    try:
+        w.wake()
+        assert w.wait_idle(30)
+        w.wake()
+        assert w.wait_idle(30)
+        assert len(calls) == 2
+        assert w.alive
+    finally:
+        w.close()
+
+
+def test_close_stops_the_thread_and_ignores_later_wakes() -> None:
+    """After close() the thread has ended and wake() runs nothing."""
+    calls: list[int] = []
+    w = CoalescingWorker(lambda: calls.append(1))
+    w.wake()
+    assert w.wait_idle(30)
+    w.close()
+    assert not w.alive
+    w.wake()
+    assert calls == [1]
+    assert not w.wait_idle(0.01)  # closed: reports False instead of pretending idle
