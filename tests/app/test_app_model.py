@@ -132,7 +132,8 @@ def test_unstable_design_keeps_time_plots_but_explains() -> None:
     assert f.step is None and f.voltage is None and f.link_angle is None
     assert f.locus is not None
     assert "unstable loop" in f.result_md
-    assert "❌ not met" in f.result_md or "not met" in f.result_md
+    rows = [line for line in f.result_md.splitlines() if line.startswith("| ")]
+    assert sum("✗ not met" in row for row in rows) == 2
 
 
 def test_result_marks_met_and_not_met_against_the_spec() -> None:
@@ -143,8 +144,8 @@ def test_result_marks_met_and_not_met_against_the_spec() -> None:
     assert a.metrics.overshoot > 0.05
     row_os = next(line for line in f.result_md.splitlines() if line.startswith("| overshoot"))
     row_ts = next(line for line in f.result_md.splitlines() if line.startswith("| 2 % settling"))
-    assert "not met" in row_os
-    assert "not met" not in row_ts and "met" in row_ts
+    assert "✗ not met" in row_os
+    assert "✓ met" in row_ts
 
 
 def test_step_plot_series_match_the_analysis_and_the_ideal_target() -> None:
@@ -187,7 +188,7 @@ def test_voltage_plot_scales_with_the_step_and_warns_beyond_v_max() -> None:
 
 def test_locus_view_is_not_squashed_by_a_stiff_electrical_pole() -> None:
     """CTMS motor (electrical pole near -1.45e6): axes stay within 10x w_nd, pole reported."""
-    v = values(**inputs_from_preset(1), preset=PRESETS[1].name)
+    v = values(**inputs_from_preset(1), preset=PRESETS[1].key)
     f = compute(v)
     assert f.locus is not None and f.spec is not None
     lay = f.locus["layout"]

@@ -117,10 +117,10 @@ def test_unknown_robot_is_a_clear_error() -> None:
         text=True,
     )
     assert out.returncode == 2
-    assert (
-        "robolab serve: robot must be one of planar_2r, single_link or a path to a .urdf file "
-        "(got 'nosuch')" in out.stderr
+    assert out.stderr.startswith(
+        "robolab serve: unknown robot 'nosuch'; known robots: single_link, planar_2r"
     )
+    assert "(or give a path to a .urdf file)" in out.stderr
     with pytest.raises(RobotError, match="does not exist"):
         Studio(port=0, robot="/nonexistent/arm.urdf")
 

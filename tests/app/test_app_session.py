@@ -215,6 +215,7 @@ def test_preset_fills_the_motor_and_spec(session: Session) -> None:
         assert float(p.fields[name].text.value) == getattr(PRESETS[1], name)
     assert p.inputs["overshoot_pct"].value == 16.0
     assert p.fields["settling_time"].text.value == "0.04"
+    assert session.values()["preset"] == "ctms"
     assert session.wait_settled(60)
     f = session.last_frame
     assert f is not None and f.motor is not None and f.motor.K_t == 0.0274

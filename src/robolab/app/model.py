@@ -118,7 +118,7 @@ def inputs_from_preset(index: int = 0) -> dict[str, Any]:
 
 
 DEFAULTS: dict[str, Any] = {
-    "preset": PRESETS[0].name,
+    "preset": PRESETS[0].key,
     **inputs_from_preset(0),
     "full": True,
     "controller": "PD",
@@ -249,7 +249,10 @@ def _gains_md(g: Gains, mode: str) -> str:
 def _mark(ok: bool | None) -> str:
     if ok is None:
         return "–"
-    return "✅ met" if ok else "❌ not met"
+    # Plain glyphs in colour: emoji fonts are often missing (headless Chromium has none).
+    if ok:
+        return '<span style="color:#2ca02c">✓ met</span>'
+    return '<span style="color:#d62728">✗ not met</span>'
 
 
 def _result_md(frame_spec: Spec | None, a: Analysis, warnings: list[str]) -> str:

@@ -20,7 +20,7 @@ import viser
 
 from . import plots
 from .model import CONTROLLERS, DEFAULTS, GAIN_MODES, P_MATCH, fmt, parse_number
-from .presets import PRESETS
+from .presets import PRESETS, preset_by_name
 
 __all__ = ["STATUS_ID", "Echo", "LogField", "Panels", "build_panels", "status_html"]
 
@@ -245,6 +245,8 @@ class Panels:
     """Loop the animation."""
     anim_note: viser.GuiMarkdownHandle
     """Playback speed note."""
+    lesson_folder: viser.GuiFolderHandle | None = None
+    """Folder of the lesson pane (hidden until a lesson pane fills it)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Room for later panels (lessons, multi-joint controllers)."""
 
@@ -267,13 +269,16 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         fields[key] = LogField(gui, key, label, unit, str(v[key]), exps, hint=hint, echo=echo)
 
     status = gui.add_html(status_html("starting", 0, False))
+    # Filled by robolab.app.lesson_panel when lessons exist; placed here so it comes first.
+    lesson_folder = gui.add_folder("Lesson", expand_by_default=False, visible=False)
 
     with gui.add_folder("Motor"):
         message("motor")
+        preset = preset_by_name(str(v["preset"]))
         inputs["preset"] = gui.add_dropdown(
-            "Preset", tuple(p.name for p in PRESETS), initial_value=str(v["preset"])
+            "Preset", tuple(p.name for p in PRESETS), initial_value=preset.name
         )
-        preset_note = gui.add_markdown(f"<small>{PRESETS[0].source}</small>")
+        preset_note = gui.add_markdown(f"<small>{preset.source}</small>")
         inputs["full"] = gui.add_checkbox(
             "Full model (with L)",
             bool(v["full"]),
@@ -401,6 +406,7 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         play=play,
         loop=loop,
         anim_note=anim_note,
+        lesson_folder=lesson_folder,
     )
 
 

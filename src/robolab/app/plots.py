@@ -131,6 +131,20 @@ def spec_region(zeta: float, sigma: float, x_min: float, y_max: float) -> list[t
     return upper + lower
 
 
+def _desired_poles(analysis: Analysis, spec: Spec | None) -> list[complex]:
+    """The spec's target poles (176.17), plus the PID's extra pole -d (176.48).
+
+    A P design's ``target_poles`` are where P *can* put the poles (zeta is fixed by 176.23),
+    not what the spec asks, so they are not drawn as desired: the closed-loop poles show them.
+    """
+    out = list(spec.poles) if spec is not None else []
+    if analysis.gains.controller == "PID" or spec is None:
+        for p in analysis.gains.target_poles:
+            if all(abs(p - q) > 1e-9 * max(1.0, abs(q)) for q in out):
+                out.append(complex(p))
+    return out
+
+
 def locus_view(
     analysis: Analysis, spec: Spec | None
 ) -> tuple[tuple[float, float], tuple[float, float], list[complex]]:
@@ -140,9 +154,7 @@ def locus_view(
     zeros and those open-loop poles within 10x of that scale; poles further out (a stiff
     electrical pole at -1e6 next to a mechanical one at -60) are reported, not shown.
     """
-    desired = [complex(p) for p in analysis.gains.target_poles]
-    if spec is not None:
-        desired += list(spec.poles)
+    desired = _desired_poles(analysis, spec)
     closed = [complex(p) for p in analysis.poles]
     zeros = [complex(z) for z in analysis.locus.open_loop_zeros]
     open_ = [complex(p) for p in analysis.locus.open_loop_poles]
@@ -253,9 +265,7 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
             hovertemplate="zero %{text}<extra></extra>",
         )
     )
-    desired = [complex(p) for p in analysis.gains.target_poles]
-    if not desired and spec is not None:
-        desired = list(spec.poles)
+    desired = _desired_poles(analysis, spec)
     x, y = _xy(desired)
     traces.append(
         dict(

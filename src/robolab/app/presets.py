@@ -22,6 +22,8 @@ QUBE_DISK_RADIUS = 0.0248
 class MotorPreset:
     """One entry of the preset dropdown."""
 
+    key: str
+    """Short identifier used in session values and lesson files ("handbook", "ctms", "qube")."""
     name: str
     """Name shown in the dropdown."""
     J_m: float
@@ -65,6 +67,7 @@ PRESETS: tuple[MotorPreset, ...] = (
     MotorPreset(
         # K_m = K_t/(R B + K_t K_b) = 0.5/0.25 = 2 and T_m = J R/(R B + K_t K_b) = 0.125/0.25
         # = 0.5 exactly (corrected 176.5-176.6; all values are binary fractions).
+        key="handbook",
         name="Handbook worked example (K_m = 2, T_m = 0.5)",
         J_m=0.0625,
         J_l=0.25,
@@ -83,6 +86,7 @@ PRESETS: tuple[MotorPreset, ...] = (
         ),
     ),
     MotorPreset(
+        key="ctms",
         name="CTMS DC motor",
         J_m=3.2284e-6,
         J_l=0.0,
@@ -101,6 +105,7 @@ PRESETS: tuple[MotorPreset, ...] = (
         ),
     ),
     MotorPreset(
+        key="qube",
         name="Quanser QUBE-Servo 2 with inertia disk",
         J_m=4.0e-6,
         # The disk is a solid cylinder: J = m r^2 / 2 = 0.053 * 0.0248^2 / 2 = 1.63e-5 kg m^2.
@@ -124,8 +129,8 @@ PRESETS: tuple[MotorPreset, ...] = (
 
 
 def preset_by_name(name: str) -> MotorPreset:
-    """The preset called ``name``; ``KeyError`` if there is none."""
+    """The preset whose key or dropdown name is ``name``; ``KeyError`` if there is none."""
     for p in PRESETS:
-        if p.name == name:
+        if name in (p.key, p.name):
             return p
     raise KeyError(name)

@@ -1,9 +1,11 @@
 """The 3D part of a session: the robot (an own URDF from ``assets/``) and its animation.
 
-The single-link arm's joint angle plays the step response of the current design: a Play
-button starts :class:`Player`, which steps the joint through ``(t, angle)`` in slowed-down
-or real time (and loops). Multi-joint robots load too; until the arm controllers arrive only
-their first joint plays.
+Robots come from :mod:`robolab.arm`'s catalogue (own URDFs in ``assets/``, example-robot-data
+models, or a user's ``.urdf``), drawn with ``viser.extras.ViserUrdf`` and posed through the
+catalogue's joint mapping by name. The single-link arm's joint angle plays the step response
+of the current design: a Play button starts :class:`Player`, which steps the joint through
+``(t, angle)`` in slowed-down or real time (and loops). Multi-joint robots load too; until the
+arm controllers arrive only their first joint plays.
 """
 
 from __future__ import annotations
@@ -13,53 +15,41 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import RobotError
 
+if TYPE_CHECKING:
+    from ..arm import Robot
+
 __all__ = [
-    "ASSETS",
-    "ROBOTS",
+    "PLAY_FPS",
     "Player",
     "RobotView",
     "playback_rate",
     "resolve_robot",
 ]
 
-ASSETS = Path(__file__).resolve().parents[3] / "assets"
-"""The repository's ``assets/`` directory (own URDFs)."""
-
-ROBOTS = {"single_link": "single_link.urdf", "planar_2r": "planar_2r.urdf"}
-"""Robot names accepted by ``--robot`` and the file in ``assets/`` each names."""
-
 PLAY_FPS = 30.0
 """Animation frames per second sent to the browser."""
 
 
-def resolve_robot(name_or_path: str | None) -> Path:
-    """The URDF file for ``--robot``: a name from :data:`ROBOTS` or a path to a ``.urdf``.
+def resolve_robot(name_or_path: str | Path | None) -> Robot:
+    """The robot for ``--robot``: a catalogue name (``robolab.arm.catalogue``, e.g.
+    single_link, planar_2r, panda) or a path to a ``.urdf`` file; default single_link.
 
     Raises :class:`~robolab.errors.RobotError` naming the choices when neither fits. This
     runs once, on the instructor's command line; nothing a browser sends reaches it.
     """
-    if name_or_path is None or name_or_path == "":
-        name_or_path = "single_link"
-    if name_or_path in ROBOTS:
-        path = ASSETS / ROBOTS[name_or_path]
-        if not path.is_file():
-            raise RobotError(f"robot {name_or_path!r}: {path} is missing")
-        return path
-    path = Path(name_or_path).expanduser()
-    if path.suffix.lower() != ".urdf":
-        raise RobotError(
-            f"robot must be one of {', '.join(sorted(ROBOTS))} or a path to a .urdf file "
-            f"(got {name_or_path!r})"
-        )
-    if not path.is_file():
-        raise RobotError(f"robot file {str(path)!r} does not exist")
-    return path.resolve()
+    from ..arm import load_robot
+
+    name = "single_link" if name_or_path in (None, "") else name_or_path
+    robot = load_robot(name)  # type: ignore[arg-type]
+    if robot.nv < 1:
+        raise RobotError(f"robot {robot.name!r} has no joint to move")
+    return robot
 
 
 def playback_rate(t_end: float) -> float:
@@ -73,20 +63,35 @@ def playback_rate(t_end: float) -> float:
     return t_end / duration
 
 
-class RobotView:
-    """The robot drawn in one scene (``client.scene``), with its first joint settable."""
+_URDF_LOCK = threading.Lock()
+# Sessions share each robot's yourdfpy model (loaded once, meshes and all); ViserUrdf
+# mutates its configuration in update_cfg() and reads transforms back, so every use of a
+# shared model is serialised by this lock (held for microseconds per frame).
 
-    def __init__(self, target: Any, urdf_path: Path) -> None:
+
+class RobotView:
+    """The robot drawn in one scene (``client.scene``); its first joint is settable.
+
+    The other joints stay at the robot's home configuration; the arm controllers of issue
+    4 drive them all.
+    """
+
+    def __init__(self, target: Any, robot: Robot) -> None:
         from viser.extras import ViserUrdf
 
-        try:
-            self._urdf = ViserUrdf(target, Path(urdf_path), root_node_name="/robot")
-        except Exception as exc:  # yourdfpy raises many types for a bad file
-            raise RobotError(f"cannot load robot {str(urdf_path)!r}: {exc}") from exc
+        self.robot = robot
+        """The robot (pinocchio model, URDF, joint mapping by name)."""
         self._target = target
-        self.joint_names: tuple[str, ...] = self._urdf.get_actuated_joint_names()
-        """Actuated joints in URDF order."""
-        self._q = np.zeros(len(self.joint_names))
+        self._theta = np.array(robot.home, dtype=float)
+        with _URDF_LOCK:
+            try:
+                self._urdf = ViserUrdf(target, robot.urdf, root_node_name="/robot")
+            except RobotError:
+                raise
+            except Exception as exc:  # yourdfpy/trimesh raise many types for a bad file
+                raise RobotError(f"cannot draw robot {robot.name!r}: {exc}") from exc
+        self.joint_names: tuple[str, ...] = tuple(robot.joint_names)
+        """Controlled joints (pinocchio order); the first one plays the response."""
         self._lock = threading.Lock()
         self._target_line = target.scene.add_line_segments(
             "/setpoint",
@@ -97,17 +102,19 @@ class RobotView:
         self.set_angle(0.0)
 
     def set_angle(self, angle: float) -> None:
-        """Set the first actuated joint to ``angle`` [rad] (others stay at 0)."""
-        if not math.isfinite(angle) or self._q.size == 0:
+        """Set the first joint to home + ``angle`` [rad] (the others stay at home)."""
+        if not math.isfinite(angle):
             return
         with self._lock:  # the player thread and the worker both move the robot
-            self._q[0] = angle
-            with self._target.atomic():
-                self._urdf.update_cfg(self._q.copy())
+            theta = self._theta.copy()
+            theta[0] = float(self.robot.home[0]) + angle
+            cfg = self.robot.display_cfg(theta)
+            with _URDF_LOCK, self._target.atomic():
+                self._urdf.update_cfg(cfg)
 
     def show_setpoint(self, angle: float) -> None:
-        """Draw the commanded link angle as a green line from the joint axis."""
-        if not math.isfinite(angle):
+        """Draw the commanded link angle as a green line from the joint axis (single link)."""
+        if not math.isfinite(angle) or self.robot.name != "single_link":
             return
         c, s = math.cos(angle), math.sin(angle)
         pts = np.array([[[0.0, 0.0, 0.21], [0.5 * c, 0.5 * s, 0.21]]])
@@ -115,7 +122,8 @@ class RobotView:
 
     def remove(self) -> None:
         """Remove the robot from the scene."""
-        self._urdf.remove()
+        with _URDF_LOCK:
+            self._urdf.remove()
         self._target_line.remove()
 
 

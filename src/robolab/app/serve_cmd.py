@@ -47,8 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--lesson",
         default=None,
         metavar="ID",
-        help="open this lesson beside the studio (lessons come with their own issue; "
-        "until then the option is accepted and reported as unavailable).",
+        help="open this lesson (e.g. pd-zero) in every student's lesson pane; without it the "
+        "pane offers all lessons of the lessons/ folder (env ROBOLAB_LESSONS overrides it).",
     )
 
 
@@ -80,8 +80,10 @@ def run(args: argparse.Namespace) -> int:
             print("Students on the same network type: " + "  or  ".join(lan))
         else:
             print("No network address found: only this machine can connect.")
-    if args.lesson:
-        print(f"Lesson {args.lesson!r}: lessons are not available in this build yet.")
+    if studio.lesson is not None:
+        print(f"Every student starts with the lesson {studio.lesson.title!r}.")
+    elif studio.lesson_warning:
+        print(f"robolab serve: {studio.lesson_warning}")
     print("Press Ctrl-C to stop.", flush=True)
 
     stop = threading.Event()

@@ -14,11 +14,16 @@ import socket
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import viser
 
+from ..errors import RobolabError
+from ..lessons import Lesson, find_lesson, load_lessons
 from .scene import resolve_robot
+
+if TYPE_CHECKING:
+    from ..arm import Robot
 from .session import Session
 
 __all__ = ["Studio", "lan_addresses"]
@@ -69,11 +74,24 @@ class Studio:
         port: int = 8080,
         robot: str | Path | None = None,
         lesson: str | None = None,
+        lessons_dir: Path | None = None,
     ) -> None:
-        self.robot_path: Path = resolve_robot(None if robot is None else str(robot))
-        """URDF shown in every session."""
-        self.lesson = lesson
-        """Lesson id (the lesson pane arrives with the lessons issue)."""
+        self.robot: Robot = resolve_robot(robot)
+        """Robot shown in every session (loaded once; sessions share its model)."""
+        self.lessons: tuple[Lesson, ...] = ()
+        """Lessons offered in every session's lesson pane (from the lessons/ folder)."""
+        self.lesson: Lesson | None = None
+        """The lesson each new session opens (``--lesson ID``), or None."""
+        self.lesson_warning = ""
+        """Why the lessons could not be loaded (empty when they were)."""
+        try:
+            self.lessons = load_lessons(lessons_dir)
+        except RobolabError as exc:
+            if lesson:
+                raise
+            self.lesson_warning = f"lessons not loaded: {exc}"
+        if lesson:
+            self.lesson = find_lesson(lesson, self.lessons)
         self.requested_port = port
         """Port asked for."""
         self.sessions: dict[int, Session] = {}
@@ -121,7 +139,13 @@ class Studio:
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
         try:
-            session = Session(client, robot=self.robot_path, name=f"client-{client.client_id}")
+            session = Session(
+                client,
+                robot=self.robot,
+                name=f"client-{client.client_id}",
+                lessons=self.lessons,
+                lesson=self.lesson,
+            )
         except Exception:
             _log.exception("robolab: could not build the studio for client %s", client.client_id)
             return

@@ -17,17 +17,21 @@ import html
 import logging
 import threading
 import traceback
-from collections.abc import Callable
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
-from ..errors import RobolabError
+from ..errors import ParameterError, RobolabError
+from ..lessons import Lesson
 from . import model
+from .lesson_panel import LessonPane
 from .model import DEFAULTS, GAIN_MODES, MOTOR_FIELDS, Frame, fmt
 from .panels import Echo, Panels, build_panels, status_html
-from .presets import preset_by_name
+from .presets import MotorPreset, preset_by_name
 from .scene import Player, RobotView, playback_rate
 from .worker import CoalescingWorker
+
+if TYPE_CHECKING:
+    from ..arm import Robot
 
 __all__ = ["Session"]
 
@@ -59,9 +63,11 @@ class Session:
         self,
         target: Any,
         *,
-        robot: Path | None = None,
+        robot: Robot | None = None,
         values: dict[str, Any] | None = None,
         name: str = "",
+        lessons: tuple[Lesson, ...] = (),
+        lesson: Lesson | None = None,
     ) -> None:
         self.target = target
         """Where the GUI and scene live (a ``viser.ClientHandle``)."""
@@ -94,6 +100,10 @@ class Session:
         self._apply_visibility()
         self.worker = CoalescingWorker(self._job, name=f"robolab-{self.name}")
         """The session's recompute thread."""
+        self.lesson_pane: LessonPane | None = None
+        """The lesson pane, when lessons were loaded."""
+        if lessons and self.panels.lesson_folder is not None:
+            self.lesson_pane = LessonPane(self, self.panels.lesson_folder, lessons, lesson)
         self.worker.wake()
 
     # -- public state ----------------------------------------------------------------------
@@ -214,19 +224,54 @@ class Session:
                 p = preset_by_name(name)
             except KeyError:
                 return  # not one of ours; the dropdown only offers ours
-            self._values["preset"] = name
-            for f in MOTOR_FIELDS:
-                text = fmt(getattr(p, f))
-                self.panels.fields[f].set(text)
-                self._values[f] = text
-            pct = round(100.0 * p.overshoot, 3)
-            ts = fmt(p.settling_time)
-            with self.echo.suppressed():
-                self.panels.inputs["overshoot_pct"].value = pct
-            self.panels.fields["settling_time"].set(ts)
-            self._values["overshoot_pct"] = pct
-            self._values["settling_time"] = ts
-            self.panels.preset_note.content = f"<small>{html.escape(p.source)}</small>"
+            self._fill_preset(p)
+            self._bump()
+
+    def _fill_preset(self, p: MotorPreset) -> None:
+        # Called with self._lock held.
+        self._values["preset"] = p.key
+        for f in MOTOR_FIELDS:
+            text = fmt(getattr(p, f))
+            self.panels.fields[f].set(text)
+            self._values[f] = text
+        pct = round(100.0 * p.overshoot, 3)
+        ts = fmt(p.settling_time)
+        with self.echo.suppressed():
+            self.panels.inputs["overshoot_pct"].value = pct
+        self.panels.fields["settling_time"].set(ts)
+        self._values["overshoot_pct"] = pct
+        self._values["settling_time"] = ts
+        self.panels.preset_note.content = f"<small>{html.escape(p.source)}</small>"
+
+    def apply(self, settings: Mapping[str, Any]) -> None:
+        """Set several inputs at once, as a lesson step or "Show me" does.
+
+        Keys are the session's input names (``robolab.lessons.SETTABLE``); ``preset`` is
+        applied first (it fills the motor and spec), the other keys override it. The
+        widgets show the new values and one recomputation follows.
+        """
+        if self._closed:
+            return
+        unknown = [k for k in settings if k != "preset" and k not in _LOG_FIELDS + _PLAIN_INPUTS]
+        if unknown:
+            raise ParameterError(f"unknown studio input(s): {', '.join(map(repr, unknown))}")
+        with self._lock:
+            if "preset" in settings:
+                p = preset_by_name(str(settings["preset"]))
+                with self.echo.suppressed():
+                    self.panels.inputs["preset"].value = p.name
+                self._fill_preset(p)
+            for key, value in settings.items():
+                if key in _LOG_FIELDS:
+                    text = value if isinstance(value, str) else fmt(float(value))
+                    self.panels.fields[key].set(text)
+                    self._values[key] = text
+                elif key in _PLAIN_INPUTS:
+                    handle = self.panels.inputs[key]
+                    with self.echo.suppressed():
+                        handle.value = value
+                    self._values[key] = handle.value
+            self._apply_visibility()
             self._bump()
 
     def on_play(self) -> None:
@@ -283,7 +328,7 @@ class Session:
         if self._closed:
             return
         try:
-            self._push(frame)
+            self._push(frame, snap)
         except Exception as exc:
             if not self._closed:
                 self._internal_error("push", exc)
@@ -295,7 +340,7 @@ class Session:
                 self._last_good = frame
             self._frame_cond.notify_all()
 
-    def _push(self, frame: Frame) -> None:
+    def _push(self, frame: Frame, snap: dict[str, Any]) -> None:
         p = self.panels
         with self._lock:
             # Designed gains go into the (disabled) manual boxes, so switching to manual
@@ -344,6 +389,8 @@ class Session:
                 p.anim_note.content = f"⚠ {html.escape(self._robot_error)}"
             state = "error" if frame.errors else "ready"
             note = "" if frame.stable or frame.analysis is None else "unstable design"
+            if self.lesson_pane is not None:
+                self.lesson_pane.update(frame, snap)
             p.status.content = status_html(state, self.frames + 1, self.robot is not None, note)
 
     @staticmethod
