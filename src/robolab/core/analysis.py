@@ -6,17 +6,43 @@ K(s) of :class:`Gains` and the plant of a :class:`Plant` (176.8) or a :class:`Mo
 lessons, tests and benchmarks all read the same fields.
 
 CONTRACT (other modules code against these names; add fields, never rename or remove):
-see the dataclasses below.
+see the dataclasses below. ``Locus`` and ``Asymptotes`` live in :mod:`.locus`, the response
+dataclasses in :mod:`.response`; they are re-exported here unchanged.
+
+The numbers come from: the closed-loop polynomial P = D_K D_G + N_K N_G (176.19, 176.29,
+176.46 for the reduced plant; the same with the full motor's third-order denominator), its
+roots (poles) and those of N_K N_G (zeros, 176.30); the root locus of 1 + k K G
+(:mod:`.locus`); exact zero-order-hold samples of the closed-loop state model
+(:mod:`.response`) for the step (176.9), the motor voltage (176.11) and the load
+disturbance.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import AnalysisError, ParameterError, check_number
 from .design import Gains
+from .locus import Asymptotes as Asymptotes
+from .locus import Locus as Locus
+from .locus import check_n_gains, root_locus, roots
 from .motor import Motor, Plant
+from .response import Disturbance as Disturbance
+from .response import StepMetrics as StepMetrics
+from .response import Voltage as Voltage
+from .response import (
+    choose_t_final,
+    dc_gain,
+    loop_model,
+    loop_polys,
+    peak_of,
+    plant_model,
+    simulate,
+    step_metrics,
+)
 
 __all__ = [
     "Analysis",
@@ -28,87 +54,21 @@ __all__ = [
     "analyze",
 ]
 
+N_SAMPLES_RANGE = (10, 100_000)
+"""Allowed number of time samples."""
 
-@dataclass(frozen=True)
-class Asymptotes:
-    """Root-locus asymptotes of L(s) = k N(s)/D(s) for k -> inf."""
+T_FINAL_MAX = 1e9
+"""Largest final time accepted [s]."""
 
-    centroid: float
-    """Real-axis point where the asymptotes meet, (sum poles - sum zeros)/(n - m) [1/s]."""
-    angles: tuple[float, ...]
-    """Asymptote angles (2q + 1) pi / (n - m) [rad]."""
-
-
-@dataclass(frozen=True)
-class Locus:
-    """Root locus of 1 + k K(s) G(s) = 0 over the loop-gain multiplier k >= 0.
-
-    k = 1 is the current design. Branches are columns of ``roots``: row i holds the roots
-    at ``gains[i]``, ordered so that each column is a continuous curve.
-    """
-
-    gains: np.ndarray
-    """Loop-gain multipliers k, increasing, shape (n,) [-]; includes 0 and 1."""
-    roots: np.ndarray
-    """Closed-loop roots per gain, shape (n, n_branches), complex [1/s]."""
-    open_loop_poles: tuple[complex, ...]
-    """Poles of K(s)G(s) (branch start points) [1/s]."""
-    open_loop_zeros: tuple[complex, ...]
-    """Finite zeros of K(s)G(s) (branch end points) [1/s]."""
-    asymptotes: Asymptotes | None
-    """Asymptotes of the branches that go to infinity (None if there are none)."""
-    breakaway: tuple[complex, ...]
-    """Break-away / break-in points on the locus [1/s]."""
-    crossings: tuple[tuple[float, float], ...]
-    """(k, w): gain multiplier and frequency [rad/s] where a branch crosses the j-axis."""
-
-
-@dataclass(frozen=True)
-class StepMetrics:
-    """Step-response figures (2 % of final value convention, as control.step_info)."""
-
-    final_value: float
-    """Final value of the response (DC gain of the closed loop) [-]."""
-    overshoot: float
-    """Overshoot as a fraction of the final value (0.05 = 5 %) [-]; nan if unstable."""
-    peak: float
-    """Peak value [-]."""
-    peak_time: float
-    """Time of the peak [s]."""
-    settling_time: float
-    """2 % settling time (last exit from +/- 2 % of the final value) [s]."""
-    rise_time: float
-    """10 % to 90 % rise time [s]."""
-    steady_state_error: float
-    """1 - final value for a unit step [-] (0 for a type-1 loop)."""
-
-
-@dataclass(frozen=True)
-class Voltage:
-    """Motor command e_m(t) for a unit step of theta_d (176.11, E_m/Theta_d = K/(1+KG))."""
-
-    t: np.ndarray
-    """Time [s] (same grid as the step response)."""
-    e: np.ndarray
-    """Regular part of e_m(t) per radian of step [V/rad]."""
-    impulse: float
-    """Area of the Dirac impulse at t = 0 from the derivative term (K_D) [V s/rad]."""
-    peak: float
-    """max |e(t)| of the regular part [V/rad]."""
-
-
-@dataclass(frozen=True)
-class Disturbance:
-    """Angle response to a unit step load disturbance at the plant input."""
-
-    t: np.ndarray
-    """Time [s]."""
-    y: np.ndarray
-    """Angle per unit of disturbance [rad per unit]."""
-    unit: str
-    """Unit of the disturbance: "V" (input-referred, Plant) or "N m" (load torque, Motor)."""
-    steady_state_error: float
-    """Final angle error per unit disturbance (nonzero for P/PD, 0 for PID) [rad per unit]."""
+_NAN_METRICS = StepMetrics(
+    final_value=math.nan,
+    overshoot=math.nan,
+    peak=math.nan,
+    peak_time=math.nan,
+    settling_time=math.nan,
+    rise_time=math.nan,
+    steady_state_error=math.nan,
+)
 
 
 @dataclass(frozen=True)
@@ -141,6 +101,188 @@ class Analysis:
     """Things to show the student (unstable loop, metrics undefined, ...)."""
 
 
-def analyze(system: Plant | Motor, gains: Gains, **options) -> Analysis:
-    """Analyse the unity-feedback loop of ``system`` under ``gains``."""
-    raise NotImplementedError("analysis engine: being written")
+def _check_n_samples(n_samples: object) -> int:
+    lo, hi = N_SAMPLES_RANGE
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer):
+        raise ParameterError(
+            f"n_samples must be an integer in [{lo}, {hi}] (got {n_samples!r})", "n_samples"
+        )
+    if not lo <= int(n_samples) <= hi:
+        raise ParameterError(
+            f"n_samples must be an integer in [{lo}, {hi}] (got {int(n_samples)})", "n_samples"
+        )
+    return int(n_samples)
+
+
+def _fmt_pole(p: complex) -> str:
+    if p.imag == 0.0:
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g} {'+' if p.imag > 0 else '-'} {abs(p.imag):.4g}j"
+
+
+def _finite(name: str, *arrays: np.ndarray) -> None:
+    for a in arrays:
+        if not np.isfinite(a).all():
+            raise AnalysisError(
+                f"the {name} is not finite (overflow): the loop's numbers are too extreme "
+                "to simulate; check the motor constants and gains"
+            )
+
+
+def analyze(
+    system: Plant | Motor,
+    gains: Gains,
+    *,
+    full: bool = True,
+    n_gains: int = 300,
+    n_samples: int = 500,
+    t_final: float | None = None,
+) -> Analysis:
+    """Analyse the unity-feedback loop of ``system`` under ``gains``.
+
+    ``system`` is a :class:`Plant` (176.8) or a :class:`Motor`; ``full`` picks the Motor's
+    full model with L (corrected 176.3) or its reduced one (176.8; ignored for a Plant).
+    ``n_gains`` (20-100000) is the number of gains on the root locus, ``n_samples``
+    (10-100000) that of the time grid, ``t_final`` [s] its end (None: chosen from the poles
+    so the whole transient shows, see :func:`.response.choose_t_final`).
+
+    Never raises for an unstable loop: it comes back with ``stable=False``, the growing
+    response on a plottable grid, nan metrics and a warning. Raises :class:`ParameterError`
+    for a bad option and :class:`AnalysisError` when a result is not finite.
+    """
+    if not isinstance(gains, Gains):
+        raise AnalysisError(f"gains must be a Gains (got {type(gains).__name__})")
+    if not isinstance(system, Plant | Motor):
+        raise AnalysisError(f"system must be a Plant or a Motor (got {type(system).__name__})")
+    if not isinstance(full, bool):
+        raise ParameterError(f"full must be True or False (got {full!r})", "full")
+    n_gains = check_n_gains(n_gains)
+    n = _check_n_samples(n_samples)
+    if t_final is not None:
+        t_final = check_number("t_final", t_final, unit="s", high=T_FINAL_MAX)
+
+    model = plant_model(system, full)
+    num, den, char, dnum = loop_polys(model, gains)
+    poles = roots(char)
+    zeros = roots(num)
+    if not (np.isfinite(poles).all() and np.isfinite(zeros).all()):
+        raise AnalysisError("the closed-loop poles are not finite: check the motor and gains")
+    stable = bool(char[-1] != 0.0 and (poles.real < 0.0).all())
+    warnings: list[str] = []
+    if not num:
+        warnings.append("all controller gains are zero: there is no feedback, the loop is open")
+    if stable:
+        y_final = dc_gain(num, char)
+        d_final = dc_gain(dnum, char)
+    else:
+        y_final = d_final = math.nan
+        worst = max(poles, key=lambda p: p.real) if poles.size else 0j
+        kind = "unstable" if worst.real > 0.0 else "marginally stable"
+        warnings.append(
+            f"the closed loop is {kind} (pole at {_fmt_pole(complex(worst))} 1/s, not in the "
+            "left half plane): the step metrics are undefined (nan)"
+            + (" and the response grows without bound" if worst.real > 0.0 else "")
+        )
+
+    locus = root_locus(num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zeros)
+    loop = loop_model(model, gains)
+
+    # -- time grid ----------------------------------------------------------------------
+    if t_final is None:
+        ref_resp = [(num, y_final if stable else 1.0)]
+        t_ref, cap = choose_t_final(poles, char, ref_resp, n)
+        if stable:
+            t_dist, _ = choose_t_final(poles, char, [(dnum, d_final)], n)
+        else:
+            t_dist = t_ref
+        auto = True
+    else:
+        t_ref = t_dist = float(t_final)
+        cap = math.inf
+        auto = False
+    shared = 0.5 * t_ref <= t_dist <= 2.0 * t_ref
+    if shared:
+        t_dist = t_ref
+
+    def run_ref(tf: float) -> tuple[np.ndarray, np.ndarray]:
+        cols = ("ref", "dist") if shared else ("ref",)
+        return np.linspace(0.0, tf, n), simulate(loop, tf, n, cols)
+
+    t, sim = run_ref(t_ref)
+    y, dy = sim[0, :, 0], sim[1, :, 0]
+    _finite("step response", y)
+    if stable:
+        metrics = step_metrics(t, y, dy, y_final)
+        if auto:
+            # the pole-based estimate is checked against the response itself (at most once)
+            ts = metrics.settling_time
+            retry = None
+            if math.isnan(ts) and t_ref < cap:
+                retry = min(cap, 2.5 * t_ref)
+            elif ts < 0.3 * t_ref:
+                retry = max(1.5 * ts, 1e-3 * t_ref)
+            if retry is not None:
+                t_ref = retry
+                if shared:
+                    t_dist = t_ref
+                t, sim = run_ref(t_ref)
+                y, dy = sim[0, :, 0], sim[1, :, 0]
+                _finite("step response", y)
+                metrics = step_metrics(t, y, dy, y_final)
+        if math.isnan(metrics.settling_time):
+            warnings.append(
+                f"the step response has not settled within 2 % of its final value by "
+                f"t = {t[-1]:.4g} s: the settling time is unknown (nan)"
+                + (
+                    f"; the oscillation needs {n_samples} samples over at most {cap:.4g} s, "
+                    "raise n_samples to see more"
+                    if auto and t_ref >= cap
+                    else ""
+                )
+            )
+    else:
+        metrics = _NAN_METRICS
+
+    # -- voltage: regular part c_e x + K_p theta_d, impulse K_D at t = 0 -----------------
+    nx = loop.a.shape[0]
+    xs = sim[:nx, :, 0]
+    e = loop.c_e @ xs + loop.d_e
+    de = (loop.c_e @ loop.a) @ xs + float(loop.c_e @ loop.b_r)
+    _finite("motor voltage", e)
+    i_pk = int(np.argmax(np.abs(e)))
+    _, e_pk = peak_of(t, e, de, 1.0 if e[i_pk] >= 0 else -1.0)
+    voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
+
+    # -- load disturbance ---------------------------------------------------------------
+    if shared:
+        td, yd, dyd = t, sim[0, :, 1], sim[1, :, 1]
+    else:
+        td = np.linspace(0.0, t_dist, n)
+        simd = simulate(loop, t_dist, n, ("dist",))
+        yd, dyd = simd[0, :, 0], simd[1, :, 0]
+    _finite("disturbance response", yd)
+    i_pk = int(np.argmax(np.abs(yd)))
+    d_tpk, d_pk = peak_of(td, yd, dyd, 1.0 if yd[i_pk] >= 0 else -1.0)
+    disturbance = Disturbance(
+        t=td,
+        y=yd,
+        unit=model.unit,
+        steady_state_error=d_final,
+        peak=abs(d_pk),
+        peak_time=d_tpk,
+    )
+
+    return Analysis(
+        gains=gains,
+        full=model.full,
+        poles=tuple(complex(p) for p in poles),
+        zeros=tuple(complex(z) for z in zeros),
+        stable=stable,
+        locus=locus,
+        t=t,
+        y=y,
+        metrics=metrics,
+        voltage=voltage,
+        disturbance=disturbance,
+        warnings=tuple(warnings),
+    )

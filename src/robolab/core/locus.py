@@ -1,0 +1,679 @@
+"""Root-locus engine: batched polynomial roots, branch tracking, break points, crossings.
+
+The locus is the set of roots of the characteristic equation 1 + k K(s) G(s) = 0 of the
+unity-feedback loop of Figure 176.3 (176.9 with H = 1) as the loop-gain multiplier k grows
+from 0; k = 1 is the current design. With L(s) = K(s) G(s) = N(s)/D(s) the roots are those of
+
+    P_k(s) = D(s) + k N(s).                                               (176.20, 176.31, 176.47)
+
+Speed: LAPACK's ``eigvals`` costs ~2 us per 3x3 companion matrix, too slow for 300 gains in a
+1 ms budget, so :func:`poly_roots` solves degrees 1-3 in closed form, vectorised over all
+gains (quadratic without cancellation; cubic by one real root and a stable deflation), and
+checks every cubic row's factorisation; failing rows and degree 4 (a Motor under PID) go to
+``np.linalg.eigvals``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AnalysisError, ParameterError
+
+__all__ = [
+    "Asymptotes",
+    "Locus",
+    "asymptotes",
+    "breakaway_points",
+    "crossings",
+    "match_branches",
+    "poly_roots",
+    "root_locus",
+    "roots",
+]
+
+K_SPAN = 10.0
+"""The locus always runs to at least this multiple of the current design gain (k = 1)."""
+
+K_PAST = 3.0
+"""... and to at least this multiple of the largest break-point or crossing gain."""
+
+_TWO_PI_3 = 2.0 * math.pi / 3.0
+_RECON_TOL = 1e-9  # backward-error bound on the scaled monic coefficients (|b_i| <= 1)
+
+
+@dataclass(frozen=True)
+class Asymptotes:
+    """Root-locus asymptotes of L(s) = k N(s)/D(s) for k -> inf."""
+
+    centroid: float
+    """Real-axis point where the asymptotes meet, (sum poles - sum zeros)/(n - m) [1/s]."""
+    angles: tuple[float, ...]
+    """Asymptote angles (2q + 1) pi / (n - m) in [0, 2 pi) [rad].
+
+    For a loop whose high-frequency gain N/D is negative (a negative controller gain) the
+    locus of 1 + k L = 0 is the 0-degree locus and the angles are 2 q pi / (n - m).
+    """
+
+
+@dataclass(frozen=True)
+class Locus:
+    """Root locus of 1 + k K(s) G(s) = 0 over the loop-gain multiplier k >= 0.
+
+    k = 1 is the current design. Branches are columns of ``roots``: row i holds the roots
+    at ``gains[i]``, ordered so that each column is a continuous curve.
+    """
+
+    gains: np.ndarray
+    """Loop-gain multipliers k, increasing, shape (n,) [-]; includes 0 and 1."""
+    roots: np.ndarray
+    """Closed-loop roots per gain, shape (n, n_branches), complex [1/s]."""
+    open_loop_poles: tuple[complex, ...]
+    """Poles of K(s)G(s) (branch start points) [1/s]."""
+    open_loop_zeros: tuple[complex, ...]
+    """Finite zeros of K(s)G(s) (branch end points) [1/s]."""
+    asymptotes: Asymptotes | None
+    """Asymptotes of the branches that go to infinity (None if there are none)."""
+    breakaway: tuple[complex, ...]
+    """Break-away / break-in points on the locus, in order of increasing gain [1/s]."""
+    crossings: tuple[tuple[float, float], ...]
+    """(k, w): gain multiplier and frequency [rad/s] where a branch crosses the j-axis."""
+    breakaway_gains: tuple[float, ...] = ()
+    """Gain multiplier k at each point of :attr:`breakaway` [-]."""
+    design_index: int = 0
+    """Row of :attr:`gains` / :attr:`roots` holding k = 1 (the current design)."""
+
+
+# --------------------------------------------------------------------------------------------
+# scalar polynomial helpers (pure Python: for 2-6 coefficients numpy's call overhead dominates)
+# --------------------------------------------------------------------------------------------
+
+Poly = tuple[float, ...]
+"""Real polynomial coefficients, highest power first."""
+
+
+def ptrim(p) -> Poly:
+    """``p`` as a tuple of floats without exact leading zeros (highest powers)."""
+    q = [float(c) for c in p]
+    i = 0
+    while i < len(q) and q[i] == 0.0:
+        i += 1
+    return tuple(q[i:])
+
+
+def pmul(p: Poly, q: Poly) -> Poly:
+    """Product of two polynomials."""
+    if not p or not q:
+        return ()
+    out = [0.0] * (len(p) + len(q) - 1)
+    for i, a in enumerate(p):
+        for j, b in enumerate(q):
+            out[i + j] += a * b
+    return tuple(out)
+
+
+def padd(p: Poly, q: Poly, beta: float = 1.0) -> Poly:
+    """p + beta q, trimmed."""
+    n = max(len(p), len(q))
+    pp = (0.0,) * (n - len(p)) + tuple(p)
+    qq = (0.0,) * (n - len(q)) + tuple(q)
+    return ptrim(a + beta * b for a, b in zip(pp, qq, strict=True))
+
+
+def pder(p: Poly) -> Poly:
+    """Derivative."""
+    n = len(p) - 1
+    return tuple(c * (n - i) for i, c in enumerate(p[:-1]))
+
+
+def pval(p: Poly, s: complex) -> complex:
+    """p(s) by Horner."""
+    v: complex = 0.0
+    for c in p:
+        v = v * s + c
+    return v
+
+
+def _roots_small(p: Poly) -> list[complex]:
+    """Roots of p (degree 1-3, p[-1] may be anything), pure Python, same method as poly_roots."""
+    n = len(p) - 1
+    a0 = p[0]
+    if n == 1:
+        return [complex(-p[1] / a0)]
+    if n == 2:
+        b, c = p[1] / a0, p[2] / a0
+        disc = b * b - 4.0 * c
+        if disc >= 0.0:
+            t = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+            return [complex(t), complex(c / t if t != 0.0 else 0.0)]
+        im = 0.5 * math.sqrt(-disc)
+        return [complex(-0.5 * b, im), complex(-0.5 * b, -im)]
+    a, b, c = p[1] / a0, p[2] / a0, p[3] / a0
+    a3 = a / 3.0
+    big_p = b / 3.0 - a3 * a3
+    big_q = 0.5 * c + a3 * (a3 * a3 - 0.5 * b)
+    disc = big_q * big_q + big_p**3
+    if disc >= 0.0:
+        w = -big_q - math.copysign(math.sqrt(disc), big_q)
+        u = math.copysign(abs(w) ** (1.0 / 3.0), w)
+        t = u - big_p / u if u != 0.0 else 0.0
+    else:
+        m = math.sqrt(-big_p)
+        theta = math.acos(max(-1.0, min(1.0, -big_q / m**3))) / 3.0
+        t0, t2 = 2.0 * m * math.cos(theta), 2.0 * m * math.cos(theta + _TWO_PI_3)
+        t = t0 if abs(t0 - a3) >= abs(t2 - a3) else t2
+    r = t - a3
+    for _ in range(2):
+        f = ((r + a) * r + b) * r + c
+        df = (3.0 * r + 2.0 * a) * r + b
+        if df == 0.0:
+            break
+        rn = r - f / df
+        if abs(((rn + a) * rn + b) * rn + c) < abs(f):
+            r = rn
+        else:
+            break
+    if abs(r) ** 3 > abs(c):
+        q0 = -c / r
+        q1 = (q0 - b) / r
+    else:
+        q1 = a + r
+        q0 = b + r * q1
+    return [complex(r), *_roots_small((1.0, q1, q0))]
+
+
+def roots(p) -> np.ndarray:
+    """Roots of one real polynomial ``p`` (highest power first) as a complex array.
+
+    Exact roots at 0 (trailing zero coefficients) come out exactly; degrees 1-3 use the
+    closed forms of :func:`poly_roots` in pure Python, higher degrees ``np.roots``.
+    """
+    q = list(ptrim(p))
+    n_zero = 0
+    while len(q) > 1 and q[-1] == 0.0:
+        q.pop()
+        n_zero += 1
+    if len(q) <= 1:
+        rest: list[complex] = []
+    elif len(q) <= 4:
+        rest = _roots_small(tuple(q))
+    else:
+        rest = list(np.roots(q).astype(complex))
+    return np.array(rest + [0j] * n_zero, dtype=complex)
+
+
+# --------------------------------------------------------------------------------------------
+# batched roots
+# --------------------------------------------------------------------------------------------
+
+
+def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots of x^2 + b1 x + b2 (real 1-D arrays) without cancellation.
+
+    Returns (re1, re2, im): the roots are re1 + j im and re2 - j im. Real roots are
+    t = -(b1 + sign(b1) sqrt(disc))/2 and b2/t (im = 0); complex ones -b1/2 +/- j sqrt(-disc)/2
+    (an exactly conjugate pair).
+    """
+    disc = b1 * b1 - 4.0 * b2
+    real = disc >= 0.0
+    sq = np.sqrt(np.abs(disc))
+    t = -0.5 * (b1 + np.copysign(sq, b1))
+    nz = t != 0.0
+    r2 = b2 / np.where(nz, t, 1.0)
+    half = -0.5 * b1
+    re1 = np.where(real, t, half)
+    re2 = np.where(real, np.where(nz, r2, 0.0), half)
+    im = np.where(real, 0.0, 0.5 * sq)
+    return re1, re2, im
+
+
+_SQRT3_2 = 0.5 * math.sqrt(3.0)
+
+
+def _depressed(a: np.ndarray, b: np.ndarray, c: np.ndarray):
+    """x^3 + a x^2 + b x + c = 0 with x = t - a/3 as t^3 + 3P t + 2Q = 0; returns a/3, P, Q, D."""
+    a3 = a / 3.0
+    a3a3 = a3 * a3
+    big_p = b / 3.0 - a3a3
+    big_q = 0.5 * c + a3 * (a3a3 - 0.5 * b)
+    disc = big_q * big_q + big_p * big_p * big_p
+    return a3, big_p, big_q, disc
+
+
+def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Roots of x^3 + a x^2 + b x + c (real 1-D arrays), shape (n, 3), real arithmetic only.
+
+    One real root r first: depressed cubic t^3 + 3P t + 2Q (x = t - a/3), D = Q^2 + P^3;
+    D >= 0: Cardano with the cancellation-free cube root u = cbrt(-Q - sign(Q) sqrt(D)),
+    t = u - P/u; D < 0: Viete's 2 sqrt(-P) cos(theta - 2 pi k/3), keeping the root of largest
+    magnitude. One guarded Newton step on the undepressed cubic restores the relative
+    accuracy the shift by a/3 costs a small root. Then (x - r)(x^2 + q1 x + q0) is deflated
+    backward (from the constant term) when r is the largest root and forward when it is the
+    smallest (Wilkinson), so the quadratic's roots keep their relative accuracy too.
+    """
+    n = a.shape[0]
+    a3, big_p, big_q, disc = _depressed(a, b, c)
+    sq = np.sqrt(np.abs(disc))
+    u = np.cbrt(-big_q - np.copysign(sq, big_q))
+    nz = u != 0.0
+    t = u - big_p / np.where(nz, u, 1.0)
+    t = np.where(nz, t, 0.0)
+    three = disc < 0.0
+    if three.any():
+        idx = np.flatnonzero(three)
+        m = np.sqrt(-big_p[idx])
+        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) / 3.0
+        two_m = 2.0 * m
+        sh = a3[idx]
+        t0 = two_m * np.cos(theta)  # largest
+        t2 = two_m * np.cos(theta + _TWO_PI_3)  # smallest
+        t[idx] = np.where(np.abs(t0 - sh) >= np.abs(t2 - sh), t0, t2)
+    r = t - a3
+    # guarded Newton step
+    f = ((r + a) * r + b) * r + c
+    df = (3.0 * r + 2.0 * a) * r + b
+    ok = df != 0.0
+    r_new = r - f / np.where(ok, df, 1.0)
+    f_new = ((r_new + a) * r_new + b) * r_new + c
+    r = np.where(ok & (np.abs(f_new) < np.abs(f)), r_new, r)
+    rr = r * r
+    big = rr * np.abs(r) > np.abs(c)
+    safe_r = np.where(big, r, 1.0)
+    q0b = -c / safe_r
+    q1f = a + r
+    q1 = np.where(big, (q0b - b) / safe_r, q1f)
+    q0 = np.where(big, q0b, b + r * q1f)
+    re1, re2, im = _quadratic(q1, q0)
+    out = np.empty((n, 3), dtype=complex)
+    out.real[:, 0] = r
+    out.imag[:, 0] = 0.0
+    out.real[:, 1], out.real[:, 2], out.imag[:, 1], out.imag[:, 2] = re1, re2, im, -im
+    # backward error of the factorisation, relative to the size of the roots
+    scale = np.maximum(np.abs(r), np.sqrt(np.abs(q0)) + np.abs(q1))
+    s2 = scale * scale
+    err = np.maximum(
+        np.abs(q1 - r - a) / scale,
+        np.maximum(np.abs(q0 - r * q1 - b) / s2, np.abs(r * q0 + c) / (s2 * scale)),
+    )
+    return out, err
+
+
+def _companion_roots(b: np.ndarray) -> np.ndarray:
+    """Roots of the monic rows x^d + b_1 x^(d-1) + ... + b_d by eigenvalues (fallback)."""
+    n, d = b.shape
+    comp = np.zeros((n, d, d))
+    comp[:, 0, :] = -b
+    if d > 1:
+        comp[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+    return np.linalg.eigvals(comp)
+
+
+def poly_roots(coeffs: np.ndarray) -> np.ndarray:
+    """Roots of every row of ``coeffs`` (shape (n, d+1), real, highest power first).
+
+    Returns shape (n, d), complex; the leading coefficient of every row must be nonzero.
+    The batch is scaled by one power of two, s = 2^E x (exact; it only keeps powers of the
+    coefficients from overflowing) and solved in closed form for d <= 3 (quadratic without
+    cancellation; cubic by one real root, a Newton step and a stable deflation). A cubic row
+    whose factorisation has a backward error above 1e-9 (relative to the size of its
+    roots) is recomputed with ``np.linalg.eigvals``, as are all rows for d >= 4 (Ferrari's
+    quartic loses the small roots of badly scaled rows, e.g. a motor's 1e6 1/s electrical
+    pole next to its 60 1/s mechanical one).
+    """
+    c = np.asarray(coeffs, dtype=float)
+    n, d1 = c.shape
+    d = d1 - 1
+    if d <= 0:
+        return np.zeros((n, 0), dtype=complex)
+    at = (c[:, 1:] / c[:, :1]).T  # (d, n) monic coefficients a_1 .. a_d
+    amax = np.abs(at).max(axis=1)
+    rs = max((float(m) ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
+    if not math.isfinite(rs):
+        raise AnalysisError("characteristic polynomial coefficients are not finite")
+    e = math.frexp(rs)[1] if rs > 0 else 0
+    bt = at if e == 0 else np.ldexp(at, -e * np.arange(1, d + 1)[:, None])
+    if d == 1:
+        x = (-bt[0]).astype(complex)[:, None]
+    elif d == 2:
+        re1, re2, im = _quadratic(bt[0], bt[1])
+        x = np.empty((n, 2), dtype=complex)
+        x.real[:, 0], x.real[:, 1], x.imag[:, 0], x.imag[:, 1] = re1, re2, im, -im
+    elif d == 3:
+        x, err = _cubic(bt[0], bt[1], bt[2])
+        x = _fix(x, err, bt)
+    else:
+        x = _companion_roots(bt.T)
+    return x if e == 0 else np.ldexp(x.real, e) + 1j * np.ldexp(x.imag, e)
+
+
+def _fix(x: np.ndarray, err: np.ndarray, bt: np.ndarray) -> np.ndarray:
+    """Recompute with eigvals the rows whose backward error ``err`` is not below 1e-9.
+
+    A row of roots that are all zero gives nan (0/0) here and is recomputed too, which is
+    exact for it.
+    """
+    bad = ~(err <= _RECON_TOL)
+    if bad.any():
+        x = x.copy()
+        x[bad] = _companion_roots(bt.T[bad])
+    return x
+
+
+# --------------------------------------------------------------------------------------------
+# branch tracking
+# --------------------------------------------------------------------------------------------
+
+_PERM_TABLES: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = {}
+
+
+def _perm_tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Permutations of d items, their score matrix, composition table and identity id.
+
+    score[p, j*d + l] = 1 when permutation p sends branch j to root l.
+    """
+    tab = _PERM_TABLES.get(d)
+    if tab is None:
+        perms = np.array(list(itertools.permutations(range(d))), dtype=np.intp)
+        n_p = perms.shape[0]
+        score = np.zeros((n_p, d * d))
+        for k, pm in enumerate(perms):
+            score[k, np.arange(d) * d + pm] = 1.0
+        index = {tuple(pm): k for k, pm in enumerate(perms)}
+        # comp[f, g] = id of f o g (apply g, then f)
+        comp = np.array([[index[tuple(f[g])] for g in perms] for f in perms], dtype=np.intp)
+        tab = (perms, score, comp, index[tuple(range(d))])
+        _PERM_TABLES[d] = tab
+    return tab
+
+
+def match_branches(r: np.ndarray) -> np.ndarray:
+    """Reorder each row of ``r`` (shape (n, d)) so that every column is a continuous curve.
+
+    Row i+1 is matched to row i by the assignment that minimises the sum of squared
+    distances (the optimum ``scipy.optimize.linear_sum_assignment`` finds). For d <= 4 the
+    squared distance of a permutation pi is const - 2 sum_j Re(conj(r_ij) r_(i+1),pi(j)), so
+    the d^2 products and one small matrix product score all d! permutations of all
+    consecutive pairs at once. The per-pair matches are then composed in order; they are
+    the identity except where branches come close (break points), so only those steps are
+    composed in Python (a vectorised prefix scan takes over if there are many). Row 0 keeps
+    its order.
+    """
+    n, d = r.shape
+    if n <= 1 or d <= 1:
+        return r.copy()
+    if d > 4:
+        from scipy.optimize import linear_sum_assignment
+
+        out = r.copy()
+        for i in range(1, n):
+            cost = np.abs(r[i][None, :] - out[i - 1][:, None]) ** 2
+            _, col = linear_sum_assignment(cost)
+            out[i] = r[i][col]
+        return out
+    perms, score, comp, ident = _perm_tables(d)
+    re = np.ascontiguousarray(r.real.T)
+    im = np.ascontiguousarray(r.imag.T)
+    g = np.empty((d * d, n - 1))
+    for j in range(d):
+        rj, ij = re[j, :-1], im[j, :-1]
+        for m in range(d):
+            g[j * d + m] = rj * re[m, 1:] + ij * im[m, 1:]
+    step = np.argmax(score @ g, axis=0)  # r[i+1][perms[step[i]][j]] continues r[i][j]
+    moves = np.flatnonzero(step != ident)
+    if moves.size == 0:
+        return r.copy()
+    ids = np.empty(n, dtype=np.intp)
+    ids[0] = ident
+    if moves.size <= 64:
+        # sigma_(i+1) = step_i o sigma_i; constant between the moves
+        cum = ident
+        ids[: moves[0] + 1] = ident
+        for a, b in zip(moves, [*moves[1:], n - 1], strict=True):
+            cum = comp[step[a], cum]
+            ids[a + 1 : b + 1] = cum
+    else:
+        ids[1:] = step
+        off = 1
+        while off < n:
+            ids[off:] = comp[ids[off:], ids[:-off]]
+            off *= 2
+    return np.take_along_axis(r, perms[ids], axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# break points, crossings, asymptotes
+# --------------------------------------------------------------------------------------------
+
+
+def _gain_at(num: Poly, den: Poly, s: complex) -> complex:
+    """k such that D(s) + k N(s) = 0."""
+    nv = pval(num, s)
+    if nv == 0:
+        return complex(math.inf)
+    return -pval(den, s) / nv
+
+
+def _real_positive(k: complex) -> bool:
+    return math.isfinite(k.real) and k.real > 0.0 and abs(k.imag) <= 1e-6 * abs(k)
+
+
+def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
+    """Break-away / break-in points of 1 + k N/D = 0 for k > 0, as (k, s), by increasing k.
+
+    A multiple root of D + k N satisfies N D' - N' D = 0 (dk/ds = 0 on the locus); the
+    candidates with a real positive k = -D(s)/N(s) are kept: the double pole -1/(2 T_m) at
+    K_p = 1/(4 K_m T_m) of P control (176.26-176.27), the PD circle's -z +/- sqrt(z (z -
+    1/T_m)) (errata, PD locus row). A candidate on a multiple open-loop pole (k = 0) is a
+    branch start, not a break point.
+    """
+    num, den = ptrim(num), ptrim(den)
+    if not num:
+        return []
+    q = padd(pmul(num, pder(den)), pmul(pder(num), den), -1.0)
+    if poles is None:
+        poles = roots(den)
+    scale = max([1.0] + [abs(p) for p in poles])
+    out: list[tuple[float, complex]] = []
+    for s in roots(q):
+        s = complex(s)
+        if not (math.isfinite(s.real) and math.isfinite(s.imag)):
+            continue
+        if any(abs(s - p) <= 1e-7 * (abs(p) + scale) for p in poles):
+            continue
+        k = _gain_at(num, den, s)
+        if not _real_positive(k):
+            continue
+        if abs(s.imag) <= 1e-9 * abs(s):
+            s = complex(s.real, 0.0)
+        out.append((float(k.real), s))
+    out.sort(key=lambda ks: (ks[0], ks[1].real, ks[1].imag))
+    return out
+
+
+def _re_im(p: Poly) -> tuple[Poly, Poly]:
+    """Real polynomials R, I in w with p(jw) = R(w) + j I(w) (j^m cycles 1, j, -1, -j)."""
+    deg = len(p) - 1
+    re = [0.0] * len(p)
+    im = [0.0] * len(p)
+    for i, c in enumerate(p):
+        ph = (deg - i) % 4
+        if ph == 0:
+            re[i] = c
+        elif ph == 1:
+            im[i] = c
+        elif ph == 2:
+            re[i] = -c
+        else:
+            im[i] = -c
+    return tuple(re), tuple(im)
+
+
+def crossings(num, den, poles=None) -> list[tuple[float, float]]:
+    """Gains k > 0 and frequencies w >= 0 [rad/s] where a root of D + k N is on the j-axis.
+
+    With s = j w, D(jw) + k N(jw) = 0 needs Im(D(jw) conj N(jw)) = 0, a real polynomial in
+    w; each real root w >= 0 with a real positive k = -D(jw)/N(jw) is a crossing (the
+    Routh-Hurwitz stability boundary of the closed loop).
+    """
+    num, den = ptrim(num), ptrim(den)
+    if not num:
+        return []
+    dr, di = _re_im(den)
+    nr, ni = _re_im(num)
+    f = padd(pmul(di, nr), pmul(dr, ni), -1.0)
+    if not f:
+        return []
+    if poles is None:
+        poles = roots(den)
+    scale = max([1.0] + [abs(p) for p in poles])
+    out: list[tuple[float, float]] = []
+    for w in roots(f):
+        if abs(w.imag) > 1e-7 * (abs(w) + scale) or w.real < -1e-9 * scale:
+            continue
+        wr = max(float(w.real), 0.0)
+        k = _gain_at(num, den, complex(0.0, wr))
+        if not _real_positive(k):
+            continue
+        kr = float(k.real)
+        if all(abs(kr - k0) > 1e-9 * kr or abs(wr - w0) > 1e-9 * (wr + scale) for k0, w0 in out):
+            out.append((kr, wr))
+    out.sort()
+    return out
+
+
+def asymptotes(num, den) -> Asymptotes | None:
+    """Centroid (sum p - sum z)/(n - m) and angles (2q+1) pi/(n - m) of the far branches."""
+    num, den = ptrim(num), ptrim(den)
+    n, m = len(den) - 1, len(num) - 1
+    if not num or n <= m:
+        return None
+    sum_p = -den[1] / den[0]
+    sum_z = -num[1] / num[0] if m >= 1 else 0.0
+    centroid = (sum_p - sum_z) / (n - m)
+    if num[0] / den[0] > 0:
+        angles = tuple((2 * q + 1) * math.pi / (n - m) for q in range(n - m))
+    else:
+        angles = tuple(2 * q * math.pi / (n - m) for q in range(n - m))
+    return Asymptotes(centroid=float(centroid), angles=angles)
+
+
+# --------------------------------------------------------------------------------------------
+# the locus
+# --------------------------------------------------------------------------------------------
+
+_UNIT: dict[int, np.ndarray] = {}
+_CLUSTER: dict[int, np.ndarray] = {}
+
+
+def _gain_grid(n_gains: int, special: list[float]) -> tuple[np.ndarray, int]:
+    """Gain multipliers: 0, 1, a geometric grid to k_max and clusters at the special gains.
+
+    Near a break point the roots move like sqrt(|k - k_b|), so each special gain k_b gets
+    points k_b (1 +/- delta) with geometric delta from 1e-4 to 0.3; the rest is spread
+    geometrically from 1e-3 of the smallest special gain to k_max, which covers the start
+    (roots ~ k or k^(1/m) off the open-loop poles) and the far branches (~ k^(1/(n - m)))
+    with even relative steps. Returns the gains and the index of k = 1.
+    """
+    special = sorted(k for k in special if math.isfinite(k) and k > 0.0)
+    k_max = max(K_SPAN, K_PAST * max([1.0, *special]))
+    k_lo = 1e-3 * min([1.0, *special])
+    per = max(2, min(6, n_gains // (6 * (len(special) + 1))))
+    cluster = _CLUSTER.get(per)
+    if cluster is None:
+        deltas = np.geomspace(1e-4, 0.3, per)
+        cluster = _CLUSTER.setdefault(per, np.concatenate([1.0 - deltas, [1.0], 1.0 + deltas]))
+    n_base = max(8, n_gains - 3 - cluster.size * len(special))
+    unit = _UNIT.get(n_base)
+    if unit is None:
+        unit = _UNIT.setdefault(n_base, np.linspace(0.0, 1.0, n_base))
+    parts = [k_lo * np.exp(math.log(k_max / k_lo) * unit), np.array([0.0, 1.0, k_max])]
+    parts += [ks * cluster for ks in special]
+    g = np.sort(np.concatenate(parts))
+    keep = np.empty(g.size, dtype=bool)
+    keep[0] = True
+    np.greater(g[1:], g[:-1], out=keep[1:])
+    keep &= g <= k_max
+    g = g[keep]
+    return g, int(np.searchsorted(g, 1.0))
+
+
+def check_n_gains(n_gains: object) -> int:
+    """``n_gains`` as an int in [20, 100000], else :class:`ParameterError`."""
+    if isinstance(n_gains, bool) or not isinstance(n_gains, int | np.integer):
+        raise ParameterError(
+            f"n_gains must be an integer in [20, 100000] (got {n_gains!r})", "n_gains"
+        )
+    if not 20 <= int(n_gains) <= 100_000:
+        raise ParameterError(
+            f"n_gains must be an integer in [20, 100000] (got {int(n_gains)})", "n_gains"
+        )
+    return int(n_gains)
+
+
+def root_locus(
+    num,
+    den,
+    *,
+    n_gains: int = 300,
+    design_roots=None,
+    open_loop_poles=None,
+    open_loop_zeros=None,
+) -> Locus:
+    """Root locus of 1 + k N(s)/D(s) = 0 (``num``, ``den``: the loop K G, highest power first).
+
+    ``design_roots`` (the closed-loop poles at k = 1, if already known) and the open-loop
+    poles / zeros are put in their rows before the branches are matched, so the k = 0 and
+    k = 1 rows agree exactly with the values reported elsewhere.
+    """
+    n_gains = check_n_gains(n_gains)
+    num, den = ptrim(num), ptrim(den)
+    if len(den) < 2:
+        raise AnalysisError("the loop K(s) G(s) has no poles: there is no root locus to draw")
+    n = len(den) - 1
+    if len(num) - 1 >= n:
+        raise AnalysisError(
+            "the loop K(s) G(s) must have more poles than zeros for a root locus "
+            f"(got {n} poles and {len(num) - 1} zeros)"
+        )
+    poles = roots(den) if open_loop_poles is None else np.asarray(open_loop_poles, complex)
+    zeros = roots(num) if open_loop_zeros is None else np.asarray(open_loop_zeros, complex)
+    order0 = np.lexsort((poles.imag, poles.real))
+    poles = poles[order0]
+    if not num:
+        # no feedback at all: every gain leaves the poles where they are
+        return Locus(
+            gains=np.array([0.0, 1.0]),
+            roots=np.tile(poles, (2, 1)),
+            open_loop_poles=tuple(complex(p) for p in poles),
+            open_loop_zeros=(),
+            asymptotes=None,
+            breakaway=(),
+            crossings=(),
+            breakaway_gains=(),
+            design_index=1,
+        )
+    brk = breakaway_points(num, den, poles)
+    crs = crossings(num, den, poles)
+    gains, i1 = _gain_grid(n_gains, [k for k, _ in brk] + [k for k, _ in crs])
+    numf = np.zeros(n + 1)
+    numf[n + 1 - len(num) :] = num
+    coeffs = np.asarray(den)[None, :] + gains[:, None] * numf[None, :]
+    rts = poly_roots(coeffs)
+    rts[0] = poles
+    if design_roots is not None and len(design_roots) == n:
+        rts[i1] = design_roots
+    rts = match_branches(rts)
+    return Locus(
+        gains=gains,
+        roots=rts,
+        open_loop_poles=tuple(complex(p) for p in poles),
+        open_loop_zeros=tuple(complex(z) for z in zeros),
+        asymptotes=asymptotes(num, den),
+        breakaway=tuple(s for _, s in brk),
+        crossings=tuple(crs),
+        breakaway_gains=tuple(k for k, _ in brk),
+        design_index=i1,
+    )

@@ -1,0 +1,630 @@
+"""Time responses of the unity-feedback joint loop: step, motor voltage, load disturbance.
+
+The loop is Figure 176.3 with H = 1: e = theta_d - theta (176.10), the controller
+K(s) = K_p + K_D s + K_I/s (176.18, 176.28, 176.45) drives the motor voltage e_m (176.11) and
+the plant is the physical state model of the motor:
+
+- :class:`Plant` (176.8):  theta' = w,  T_m w' = -w + K_m (e_m - d)   (d in V, input-referred)
+- :class:`Motor`, full (corrected 176.2-176.3): theta' = w, J w' = -B w + K_t i - tau,
+  L i' = -R i - K_b w + e_m  (tau, the load torque at the motor shaft, in N m)
+- :class:`Motor`, reduced or L = 0 (176.4-176.7): theta' = w, T_m w' = -w + K_m e_m - T_m tau/J
+
+Physical states (angle, speed, current) keep the stiff CTMS motor well conditioned (a
+companion form of its transfer function mixes 1e-12 and 1 coefficients).
+
+The derivative acts on the error, so a step of theta_d puts a Dirac impulse of area K_D into
+e_m at t = 0 (E_m/Theta_d = K/(1 + K G) is improper by one degree for PD/PID). The impulse
+moves the plant state by K_D b_u at t = 0+; for t > 0 the regular part is
+e_m = K_p (theta_d - theta) - K_D w + K_I z with z' = theta_d - theta.
+
+Sampling: with the inputs held constant (steps) the zero-order-hold discretisation
+x_(k+1) = Ad x_k + Bd u is exact, so one ``expm`` of the augmented matrix [[A, B], [0, 0]] h
+gives every sample; the N samples come from log2(N) doublings (batched matrix products) of
+the powers of that matrix instead of a Python loop over N steps.
+
+Metrics follow python-control's ``step_info`` conventions (2 % of the final value, last
+time outside the band; 10-90 % rise; overshoot relative to the final value) but are refined
+between samples with the cubic Hermite interpolant of y and its exact derivative (the speed
+state), so they do not carry the grid's resolution error.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import AnalysisError
+from .design import Gains
+from .locus import Poly, padd, pmul, ptrim, pval
+from .motor import Motor, Plant
+
+__all__ = [
+    "Disturbance",
+    "LoopModel",
+    "PlantModel",
+    "StepMetrics",
+    "Voltage",
+    "choose_t_final",
+    "loop_model",
+    "plant_model",
+    "simulate",
+    "step_metrics",
+]
+
+SETTLING_BAND = 0.02
+"""Settling band: 2 % of the final value (176.14; python-control's SettlingTimeThreshold)."""
+
+RISE_LIMITS = (0.1, 0.9)
+"""Rise time from 10 % to 90 % of the final value (python-control's RiseTimeLimits)."""
+
+SAMPLES_PER_PERIOD = 12
+"""The grid keeps at least this many samples per period of every significant oscillation."""
+
+GROWTH_SHOWN = 1e3
+"""An unstable response is shown until it has grown about this many times (plottable)."""
+
+
+# --------------------------------------------------------------------------------------------
+# result dataclasses (re-exported by analysis.py, which holds the contract)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Step-response figures (2 % of final value convention, as control.step_info)."""
+
+    final_value: float
+    """Final value of the response (DC gain of the closed loop) [-]; nan if unstable."""
+    overshoot: float
+    """Overshoot as a fraction of the final value (0.05 = 5 %) [-]; nan if unstable."""
+    peak: float
+    """Peak value max |y| [-] (as control.step_info's Peak); nan if unstable."""
+    peak_time: float
+    """Time of the peak [s]; nan if unstable."""
+    settling_time: float
+    """2 % settling time (last exit from +/- 2 % of the final value) [s]; nan if unstable or
+    not settled within the time grid."""
+    rise_time: float
+    """10 % to 90 % rise time [s]; nan if unstable or not reached."""
+    steady_state_error: float
+    """1 - final value for a unit step [-] (0 for a type-1 loop); nan if unstable."""
+
+
+@dataclass(frozen=True)
+class Voltage:
+    """Motor command e_m(t) for a unit step of theta_d (176.11, E_m/Theta_d = K/(1+KG))."""
+
+    t: np.ndarray
+    """Time [s] (same grid as the step response)."""
+    e: np.ndarray
+    """Regular part of e_m(t) per radian of step [V/rad]: e_m minus the impulse at t = 0."""
+    impulse: float
+    """Area of the Dirac impulse at t = 0 from the derivative term (K_D) [V s/rad]."""
+    peak: float
+    """max |e(t)| of the regular part over t > 0 [V/rad]."""
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Angle response to a unit step load disturbance at the plant input."""
+
+    t: np.ndarray
+    """Time [s]."""
+    y: np.ndarray
+    """Angle per unit of disturbance [rad per unit]."""
+    unit: str
+    """Unit of the disturbance: "V" (input-referred, Plant) or "N m" (load torque, Motor)."""
+    steady_state_error: float
+    """Final angle theta(inf) per unit disturbance with theta_d = 0 [rad per unit]: the loop
+    settles this far off (the tracking error is its negative). -1/K_p for P/PD on a Plant,
+    -R/(K_t K_p) on a Motor, 0 for PID (the integrator removes it); nan if unstable."""
+    peak: float = math.nan
+    """Largest deviation max |theta(t)| on the grid [rad per unit]."""
+    peak_time: float = math.nan
+    """Time of that largest deviation [s]."""
+
+
+# --------------------------------------------------------------------------------------------
+# plant and loop models
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """Transfer functions and physical state model of the plant analysed (internal)."""
+
+    num: Poly
+    """Numerator of G(s) = Theta/E_m, highest power first."""
+    den: Poly
+    """Denominator of G(s)."""
+    dist_num: Poly
+    """Numerator of Theta/D for the load disturbance (denominator ``den``)."""
+    unit: str
+    """Unit of the disturbance input: "V" or "N m"."""
+    full: bool
+    """True for the full Motor model with L > 0."""
+    a: np.ndarray
+    """State matrix, states (theta, w) or (theta, w, i)."""
+    b_u: np.ndarray
+    """Input vector of the motor voltage e_m."""
+    b_d: np.ndarray
+    """Input vector of the disturbance."""
+
+
+@lru_cache(maxsize=64)
+def plant_model(system: Plant | Motor, full: bool = True) -> PlantModel:
+    """The :class:`PlantModel` of a Plant (176.8) or a Motor (full with L, or reduced).
+
+    Its transfer functions are ``system.num/den`` and ``system.disturbance_num`` (the
+    reduced Motor's load torque enters as (R/K_t) tau volts, errata row 176.4); the state
+    model realises exactly these (checked in the tests).
+    """
+    if isinstance(system, Motor):
+        J, B, R, L = system.J, system.B, system.R, system.L
+        Kt, Kb = system.K_t, system.K_b
+        if full and L > 0.0:
+            a = np.array([[0.0, 1.0, 0.0], [0.0, -B / J, Kt / J], [0.0, -Kb / L, -R / L]])
+            return PlantModel(
+                num=ptrim(system.num),
+                den=ptrim(system.den),
+                dist_num=ptrim(system.disturbance_num),
+                unit="N m",
+                full=True,
+                a=a,
+                b_u=np.array([0.0, 0.0, 1.0 / L]),
+                b_d=np.array([0.0, -1.0 / J, 0.0]),
+            )
+        pl = system.plant()
+        tm, km = pl.T_m, pl.K_m
+        return PlantModel(
+            num=ptrim(pl.num),
+            den=ptrim(pl.den),
+            dist_num=(-km * R / Kt,),
+            unit="N m",
+            full=False,
+            a=np.array([[0.0, 1.0], [0.0, -1.0 / tm]]),
+            b_u=np.array([0.0, km / tm]),
+            b_d=np.array([0.0, -1.0 / J]),
+        )
+    if isinstance(system, Plant):
+        tm, km = system.T_m, system.K_m
+        return PlantModel(
+            num=ptrim(system.num),
+            den=ptrim(system.den),
+            dist_num=ptrim(system.disturbance_num),
+            unit=system.disturbance_unit,
+            full=False,
+            a=np.array([[0.0, 1.0], [0.0, -1.0 / tm]]),
+            b_u=np.array([0.0, km / tm]),
+            b_d=np.array([0.0, -km / tm]),
+        )
+    raise AnalysisError(f"system must be a Plant or a Motor (got {type(system).__name__})")
+
+
+@dataclass(frozen=True)
+class LoopModel:
+    """Closed-loop state model x' = A x + b_r theta_d + b_d d (internal, see module doc)."""
+
+    a: np.ndarray
+    """Closed-loop state matrix: plant states, then the integral of the error (PID)."""
+    b_r: np.ndarray
+    """Input vector of the reference theta_d."""
+    b_d: np.ndarray
+    """Input vector of the load disturbance."""
+    x0: np.ndarray
+    """State at t = 0+ after a unit reference step: the derivative kick K_D b_u."""
+    c_e: np.ndarray
+    """Row giving the regular part of e_m from the state (plus ``d_e`` theta_d)."""
+    d_e: float
+    """Feedthrough of theta_d into the regular part of e_m (K_p)."""
+
+
+def loop_model(model: PlantModel, gains: Gains) -> LoopModel:
+    """Close the loop of ``model`` under ``gains`` (u = K_p e - K_D w + K_I z, z' = e)."""
+    kp, kd, ki = gains.Kp, gains.Kd, gains.Ki
+    a_p, b_u = model.a, model.b_u
+    n_p = a_p.shape[0]
+    pid = gains.controller == "PID"
+    n = n_p + (1 if pid else 0)
+    a = np.zeros((n, n))
+    a[:n_p, :n_p] = a_p
+    a[:n_p, 0] -= kp * b_u
+    a[:n_p, 1] -= kd * b_u
+    c_e = np.zeros(n)
+    c_e[0], c_e[1] = -kp, -kd
+    b_r = np.zeros(n)
+    b_r[:n_p] = kp * b_u
+    if pid:
+        a[:n_p, n_p] = ki * b_u
+        a[n_p, 0] = -1.0
+        b_r[n_p] = 1.0
+        c_e[n_p] = ki
+    b_d = np.zeros(n)
+    b_d[:n_p] = model.b_d
+    x0 = np.zeros(n)
+    x0[:n_p] = kd * b_u
+    return LoopModel(a=a, b_r=b_r, b_d=b_d, x0=x0, c_e=c_e, d_e=kp)
+
+
+# Pade coefficients b_0..b_m of the [m/m] approximant of exp (Higham 2005, Table 2.3) and the
+# 1-norm bounds theta_m up to which degree m is accurate to double precision.
+_PADE = {
+    3: (120.0, 60.0, 12.0, 1.0),
+    5: (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0),
+    7: (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0),
+    9: (
+        17643225600.0,
+        8821612800.0,
+        2075673600.0,
+        302702400.0,
+        30270240.0,
+        2162160.0,
+        110880.0,
+        3960.0,
+        90.0,
+        1.0,
+    ),
+    13: (
+        64764752532480000.0,
+        32382376266240000.0,
+        7771770303897600.0,
+        1187353796428800.0,
+        129060195264000.0,
+        10559470521600.0,
+        670442572800.0,
+        33522128640.0,
+        1323241920.0,
+        40840800.0,
+        960960.0,
+        16380.0,
+        182.0,
+        1.0,
+    ),
+}
+_THETA = ((3, 1.495585217958292e-2), (5, 2.539398330063230e-1), (7, 9.504178996162932e-1))
+_THETA_9 = 2.097847961257068
+_THETA_13 = 5.371920351148152
+_PADE_ODD = {m: np.array(b[1::2]) for m, b in _PADE.items()}
+_PADE_EVEN = {m: np.array(b[0::2]) for m, b in _PADE.items()}
+
+
+def expm(a: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Pade approximant (Higham 2005).
+
+    numpy only, on purpose: ``scipy.linalg.expm`` runs in scipy's own OpenBLAS, whose
+    worker threads fall asleep between calls; on a loaded 2-core machine waking them took
+    ~10 ms (median) after other work, against ~20 us here (see the bench notes).
+    Degree m in {3, 5, 7, 9, 13} is picked from the 1-norm; above theta_13 the matrix is
+    scaled by 2^-s and the result squared s times. Checked against scipy in the tests.
+    """
+    n = a.shape[0]
+    norm = float(np.abs(a).sum(axis=0).max())
+    s = 0
+    if norm <= _THETA_9:
+        m = next((m for m, th in _THETA if norm <= th), 9)
+    else:
+        m = 13
+        if norm > _THETA_13:
+            s = math.ceil(math.log2(norm / _THETA_13))
+            a = a * (0.5**s)
+    a2 = a @ a
+    pw = [np.eye(n), a2]
+    for _ in range(m // 2 - 1):
+        pw.append(pw[-1] @ a2)
+    stack = np.stack(pw).reshape(len(pw), n * n)
+    u = a @ (_PADE_ODD[m] @ stack).reshape(n, n)
+    v = (_PADE_EVEN[m] @ stack).reshape(n, n)
+    r = np.linalg.solve(v - u, v + u)
+    for _ in range(s):
+        r = r @ r
+    return r
+
+
+_LEVELS: dict[int, int] = {}
+
+
+def simulate(loop: LoopModel, t_final: float, n: int, columns: tuple[str, ...]) -> np.ndarray:
+    """Exact samples at t_k = k t_final/(n-1) of the augmented state [x; theta_d; d].
+
+    ``columns`` picks the experiments: "ref" (unit step of theta_d, from x0) and/or "dist"
+    (unit step disturbance). Returns shape (len(x) + 2, n, len(columns)).
+    """
+    nx = loop.a.shape[0]
+    m = nx + 2
+    h = t_final / (n - 1)
+    big = np.zeros((m, m))
+    big[:nx, :nx] = loop.a * h
+    big[:nx, nx] = loop.b_r * h
+    big[:nx, nx + 1] = loop.b_d * h
+    phi = expm(big)
+    z = np.zeros((m, 1, len(columns)))
+    for j, c in enumerate(columns):
+        if c == "ref":
+            z[:nx, 0, j] = loop.x0
+            z[nx, 0, j] = 1.0
+        else:
+            z[nx + 1, 0, j] = 1.0
+    levels = _LEVELS.get(n)
+    if levels is None:
+        levels = _LEVELS.setdefault(n, max(0, math.ceil(math.log2(n))))
+    ncol = len(columns)
+    p = phi
+    for _ in range(levels):
+        # samples [0, s) known; p = phi^s gives samples [s, 2s)
+        z = np.concatenate([z, (p @ z.reshape(m, -1)).reshape(m, -1, ncol)], axis=1)
+        p = p @ p
+    return z[:, :n, :]
+
+
+# --------------------------------------------------------------------------------------------
+# choosing the time grid from the poles
+# --------------------------------------------------------------------------------------------
+
+
+def _mode_weights(poles: np.ndarray, num: Poly, char: Poly) -> np.ndarray:
+    """|c_i| of the step response sum_i c_i exp(p_i t) of num/char (partial fractions).
+
+    c_i = N(p_i) / (p_i P'(p_i)) with P'(p_i) = lead prod_(j != i) (p_i - p_j); distances
+    are floored at 0.15 |p_i| so a (near-)double pole counts like the t exp(p t) term it is
+    (the floor makes a double pole's estimate exact: 1 - (1 + s t) e^(-s t) settles at
+    s t = 5.83).
+    """
+    lead = char[0]
+    out = np.empty(poles.size)
+    for i, p in enumerate(poles):
+        p = complex(p)
+        den = lead * p
+        for j, q in enumerate(poles):
+            if j != i:
+                dist = abs(p - q)
+                floor = 0.15 * abs(p)
+                den *= (p - q) if dist >= floor else floor
+        out[i] = abs(pval(num, p)) / abs(den) if den != 0 else math.inf
+    return out
+
+
+def choose_t_final(
+    poles: np.ndarray,
+    char: Poly,
+    responses: list[tuple[Poly, float]],
+    n: int,
+) -> tuple[float, float]:
+    """Final time [s] that shows the whole transient, and the oscillation cap used [s].
+
+    ``responses`` lists (numerator over ``char``, final value) of the step responses to
+    show. Each mode c_i exp(p_i t) with |c_i| above 2 % of the response's scale needs
+    ln(|c_i|/tol)/|Re p_i| to fall inside the band; the grid is 1.5 times the longest (so
+    the settling lands at about 2/3 of the plot). Modes cancelled or nearly cancelled by a
+    zero have a small residue and do not stretch the grid (the CTMS motor's 1.45e6 1/s
+    electrical pole is fast, not slow, but a slow pole next to a zero would be). Unstable
+    loops get the time in which the fastest-growing mode grows about 1e3 times. The grid
+    never has fewer than 12 samples per period of a significant oscillation (the returned
+    cap; inf if none).
+    """
+    sig = -poles.real
+    w = np.abs(poles.imag)
+    t_best = 0.0
+    w_sig = 0.0
+    for num, final in responses:
+        if not num:
+            continue
+        weights = _mode_weights(poles, num, char)
+        # the band is 2 % of the final value; a response that returns to 0 (a PID's
+        # disturbance response) is measured against its largest mode instead
+        if math.isfinite(final) and final != 0.0:
+            scale = abs(final)
+        else:
+            scale = float(weights.max()) if weights.size else 0.0
+        if scale == 0.0 or not math.isfinite(scale):
+            continue
+        tol = SETTLING_BAND * scale
+        for s_i, w_i, c_i in zip(sig, w, weights, strict=True):
+            if c_i <= 1e-9 * scale:
+                continue  # cancelled by a zero
+            w_sig = max(w_sig, float(w_i)) if c_i > tol else w_sig
+            if s_i > 0.0:
+                t_best = max(t_best, math.log(max(c_i / tol, math.e)) / s_i)
+    unstable = sig <= 0.0
+    if unstable.any():
+        grow = float(-sig[unstable].min())
+        if grow > 0.0:
+            t_grow = math.log(GROWTH_SHOWN) / grow
+        else:
+            # marginal: show a few periods of the undamped oscillation, or the stable part
+            w_m = float(w[unstable].max())
+            t_grow = 5.0 * 2.0 * math.pi / w_m if w_m > 0.0 else 0.0
+        t_final = max(t_grow, 1.5 * t_best) if grow <= 0.0 else t_grow
+        if w[unstable].max() > 0:
+            w_sig = max(w_sig, float(w[unstable].max()))
+    else:
+        t_final = 1.5 * t_best
+    if not (t_final > 0.0 and math.isfinite(t_final)):
+        nz = np.abs(poles[np.abs(poles) > 0.0])
+        t_final = 5.0 / float(nz.min()) if nz.size else 1.0
+    cap = (n - 1) * 2.0 * math.pi / (SAMPLES_PER_PERIOD * w_sig) if w_sig > 0.0 else math.inf
+    return min(t_final, cap), cap
+
+
+# --------------------------------------------------------------------------------------------
+# metrics, refined between samples
+# --------------------------------------------------------------------------------------------
+
+
+def _hermite(y0: float, y1: float, m0: float, m1: float) -> tuple[float, float, float, float]:
+    """Coefficients c0..c3 (in tau in [0, 1]) of the cubic Hermite interpolant."""
+    return (y0, m0, -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1, 2.0 * y0 + m0 - 2.0 * y1 + m1)
+
+
+def _cval(c: tuple[float, float, float, float], x: float) -> float:
+    return ((c[3] * x + c[2]) * x + c[1]) * x + c[0]
+
+
+def _critical(c: tuple[float, float, float, float]) -> list[float]:
+    """Points in (0, 1) where the cubic's derivative c1 + 2 c2 x + 3 c3 x^2 vanishes."""
+    a, b, cc = 3.0 * c[3], 2.0 * c[2], c[1]
+    out: list[float] = []
+    if a == 0.0:
+        if b != 0.0:
+            out.append(-cc / b)
+    else:
+        disc = b * b - 4.0 * a * cc
+        if disc >= 0.0:
+            q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+            out.append(q / a)
+            if q != 0.0:
+                out.append(cc / q)
+    return sorted(x for x in out if 0.0 < x < 1.0)
+
+
+def _crossing(c: tuple[float, float, float, float], level: float, last: bool) -> float | None:
+    """First (or last) x in [0, 1] with cubic(x) = level, or None."""
+    pts = [0.0, *_critical(c), 1.0]
+    pieces = list(itertools.pairwise(pts))
+    if last:
+        pieces.reverse()
+    for lo, hi in pieces:
+        flo, fhi = _cval(c, lo) - level, _cval(c, hi) - level
+        if flo == 0.0 and not last:
+            return lo
+        if fhi == 0.0 and last:
+            return hi
+        if (flo < 0.0) == (fhi < 0.0):
+            continue
+        # monotone piece with a sign change: safeguarded Newton / bisection
+        x = lo + (hi - lo) * flo / (flo - fhi)
+        for _ in range(60):
+            fx = _cval(c, x) - level
+            if fx == 0.0:
+                return x
+            if (fx < 0.0) == (flo < 0.0):
+                lo, flo = x, fx
+            else:
+                hi = x
+            d = (3.0 * c[3] * x + 2.0 * c[2]) * x + c[1]
+            xn = x - fx / d if d != 0.0 else 0.5 * (lo + hi)
+            if not lo < xn < hi:
+                xn = 0.5 * (lo + hi)
+            if abs(xn - x) <= 1e-15 * max(1.0, abs(x)):
+                return xn
+            x = xn
+        return x
+    return None
+
+
+def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
+    h = float(t[i + 1] - t[i])
+    return h, _hermite(float(y[i]), float(y[i + 1]), h * float(dy[i]), h * float(dy[i + 1]))
+
+
+def peak_of(t: np.ndarray, y: np.ndarray, dy: np.ndarray, sign: float = 1.0) -> tuple[float, float]:
+    """(time, value) of the maximum of sign * y, refined by Hermite interpolation."""
+    s = sign * y
+    i = int(np.argmax(s))
+    best_t, best_v = float(t[i]), float(y[i])
+    for j in (i - 1, i):
+        if 0 <= j < t.size - 1:
+            h, c = _interval(t, s, sign * dy, j)
+            for x in _critical(c):
+                v = _cval(c, x)
+                if v > sign * best_v:
+                    best_t, best_v = float(t[j]) + h * x, sign * v
+    return best_t, best_v
+
+
+def _first_reach(t, y, dy, level: float) -> float:
+    """First time y(t) >= level (y rising towards a positive final value); nan if never."""
+    above = np.flatnonzero(y >= level)
+    if above.size == 0:
+        return math.nan
+    i = int(above[0])
+    if i == 0:
+        return float(t[0])
+    h, c = _interval(t, y, dy, i - 1)
+    x = _crossing(c, level, last=False)
+    return float(t[i - 1]) + h * (x if x is not None else 1.0)
+
+
+def settling_of(t, y, dy, final: float, band: float = SETTLING_BAND) -> float:
+    """Last time |y/final - 1| >= band, refined between samples; nan if not settled."""
+    tol = band * abs(final)
+    dev = np.abs(y - final)
+    outside = np.flatnonzero(dev >= tol)
+    n = t.size
+    if outside.size == 0:
+        return float(t[0])
+    i = int(outside[-1])
+    if i >= n - 1:
+        return math.nan
+    ts = float(t[i])
+    h, c = _interval(t, y, dy, i)
+    level = final + math.copysign(tol, float(y[i]) - final)
+    x = _crossing(c, level, last=True)
+    ts = float(t[i]) + h * (x if x is not None else 0.0)
+    # an excursion hidden between two samples inside the band needs an extremum there
+    flips = np.flatnonzero(np.signbit(dy[i + 1 : -1]) != np.signbit(dy[i + 2 :])) + i + 1
+    for j in flips[::-1]:
+        j = int(j)
+        h, c = _interval(t, y, dy, j)
+        for xc in _critical(c)[::-1]:
+            v = _cval(c, xc)
+            if abs(v - final) >= tol:
+                level = final + math.copysign(tol, v - final)
+                cc = (c[0] - level, c[1], c[2], c[3])
+                xe = _crossing(cc, 0.0, last=True)
+                return float(t[j]) + h * (xe if xe is not None else xc)
+    return ts
+
+
+def step_metrics(t: np.ndarray, y: np.ndarray, dy: np.ndarray, final: float) -> StepMetrics:
+    """Step-response figures of samples ``y`` (derivative ``dy``) with the given final value.
+
+    Same conventions as ``control.step_info`` (peak = max |y| and its time; overshoot from
+    max(sign(final) y); 2 % settling: last exit from the band; rise from the first time at
+    10 % to the first at 90 %), refined between samples.
+    """
+    nan = math.nan
+    if not (math.isfinite(final) and final != 0.0):
+        return StepMetrics(final, nan, nan, nan, nan, nan, 1.0 - final)
+    sgn = 1.0 if final > 0 else -1.0
+    t_os, v_os = peak_of(t, y, dy, sgn)
+    overshoot = max(0.0, (abs(v_os) - abs(final)) / abs(final)) if sgn * v_os > 0 else 0.0
+    # peak of |y| (python-control's Peak / PeakTime): the overshoot peak unless y undershoots
+    if float(np.max(np.abs(y))) > abs(v_os) and float(np.min(sgn * y)) < 0.0:
+        t_pk, v_pk = peak_of(t, y, dy, -sgn)
+    else:
+        t_pk, v_pk = t_os, v_os
+    ys, dys = sgn * y, sgn * dy
+    t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final))
+    t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final))
+    return StepMetrics(
+        final_value=final,
+        overshoot=overshoot,
+        peak=abs(v_pk),
+        peak_time=t_pk,
+        settling_time=settling_of(t, y, dy, final),
+        rise_time=t90 - t10,
+        steady_state_error=1.0 - final,
+    )
+
+
+def dc_gain(num: Poly, char: Poly) -> float:
+    """num(0)/char(0) [-] (nan when char(0) = 0)."""
+    n0 = num[-1] if num else 0.0
+    d0 = char[-1] if char else 0.0
+    if d0 == 0.0:
+        return math.nan
+    return n0 / d0
+
+
+def loop_polys(model: PlantModel, gains: Gains) -> tuple[Poly, Poly, Poly, Poly]:
+    """(N, D, P, N_d): loop K G = N/D, closed-loop characteristic P = D + N, and the
+    disturbance numerator N_d = G_d-numerator x K-denominator over P (176.9-176.11)."""
+    kn = ptrim(gains.num)
+    kd = ptrim(gains.den)
+    num = pmul(kn, model.num)
+    den = pmul(kd, model.den)
+    return num, den, padd(den, num), pmul(model.dist_num, kd)
