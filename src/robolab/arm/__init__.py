@@ -55,5 +55,6 @@ from .trajectory import JointQuintic as JointQuintic
 from .trajectory import JointReference as JointReference
 from .trajectory import JointSamples as JointSamples
 from .trajectory import JointSine as JointSine
+from .trajectory import JointStep as JointStep
 from .trajectory import Pose as Pose
 from .trajectory import quintic_scaling as quintic_scaling

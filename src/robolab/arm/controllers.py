@@ -291,7 +291,7 @@ class _CartesianLaw(Law):
             e[: self._npos] = self._p[i][rows[: self._npos]] - q[: self._npos]
         self.errors.append(e.copy())
         b = self._ad[i][rows] + self._Kd * de6[rows] + self._Kp * e - jdv[rows]  # 176.53
-        w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        w = float(np.prod(np.linalg.svd(J, compute_uv=False)))  # sqrt(det(J J^T))
         self.manip.append(w)
         inv = self._inverse
         if inv == "inverse":

@@ -102,8 +102,9 @@ def manipulability(J: np.ndarray) -> float:
     w = l1 l2 |sin theta_2|.
     """
     J = np.asarray(J, dtype=float)
-    det = float(np.linalg.det(J @ J.T))
-    return float(np.sqrt(max(det, 0.0)))
+    # The product of the singular values: equal to sqrt(det(J J^T)) but without the square
+    # root amplifying rounding near a singularity.
+    return float(np.prod(np.linalg.svd(J, compute_uv=False)))
 
 
 def orientation_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:

@@ -103,7 +103,7 @@ def example_robot_data_dir() -> Path | None:
 # name, title, path under example-robot-data/robots, ee frame, home, locked, description
 _ERD_ROBOTS: tuple[
     tuple[str, str, str, str, tuple[float, ...], tuple[tuple[str, float], ...], str], ...
-] = (  # noqa: E501
+] = (
     (
         "panda",
         "Franka Emika Panda",

@@ -267,7 +267,7 @@ class Simulator:
         if not isinstance(reference, JointReference):
             raise SimulationError(
                 f"{type(controller).__name__} follows a joint-space reference (JointHold, "
-                f"JointQuintic, JointPath, JointSine); got {type(reference).__name__}"
+                f"JointStep, JointQuintic, JointPath, JointSine); got {type(reference).__name__}"
             )
         if reference.nv != robot.nv:
             raise SimulationError(
@@ -355,7 +355,7 @@ class Simulator:
             v0 = self._init_v
         if theta0 is None:
             if isinstance(self._reference, JointReference):
-                theta0 = self._reference.at(0.0)
+                theta0 = self._reference.initial()
             else:
                 theta0 = robot.home
         th = np.array(theta0, dtype=float).reshape(-1)

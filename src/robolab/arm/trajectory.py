@@ -34,6 +34,7 @@ __all__ = [
     "JointReference",
     "JointSamples",
     "JointSine",
+    "JointStep",
     "Pose",
     "quintic_scaling",
 ]
@@ -201,6 +202,10 @@ class JointReference:
         """Desired configuration theta_d(t) [rad or m]."""
         return self.sample(np.array([float(t)])).q[0]
 
+    def initial(self) -> np.ndarray:
+        """Where a run following this reference starts by default: theta_d(0) [rad or m]."""
+        return self.at(0.0)
+
 
 @dataclass(frozen=True)
 class JointHold(JointReference):
@@ -210,7 +215,7 @@ class JointHold(JointReference):
     """Set point theta_d [rad or m], one per joint."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "q", _vector("q", self.q, "rad"))
+        object.__setattr__(self, "q", _vector("q", self.q, "rad or m"))
 
     @property
     def nv(self) -> int:
@@ -221,6 +226,53 @@ class JointHold(JointReference):
         """theta_d constant, zero velocity and acceleration."""
         t = np.asarray(t, dtype=float)
         q = np.broadcast_to(self.q, (t.size, self.nv)).copy()
+        z = np.zeros_like(q)
+        return JointSamples(t, q, z, z.copy())
+
+
+@dataclass(frozen=True)
+class JointStep(JointReference):
+    """A set-point step from ``q_start`` to ``q_goal`` at ``t_step``: the analysis core's step.
+
+    The velocity and acceleration are reported as zero (the step's impulse is not sampled);
+    a controller differentiating its error (IndependentJoint, derivative="error") still sees
+    the jump, like the unity-feedback loop K(s) E(s) of Figure 176.3.
+    """
+
+    q_start: np.ndarray
+    """Set point before the step [rad or m]."""
+    q_goal: np.ndarray
+    """Set point from ``t_step`` on [rad or m]."""
+    t_step: float = 0.0
+    """Time of the step [s]."""
+
+    def __post_init__(self) -> None:
+        a = _vector("q_start", self.q_start, "rad or m")
+        b = _vector("q_goal", self.q_goal, "rad or m")
+        if a.shape != b.shape:
+            raise ParameterError(
+                f"q_goal must have {a.size} entries like q_start (got {b.size})", "q_goal"
+            )
+        object.__setattr__(self, "q_start", a)
+        object.__setattr__(self, "q_goal", b)
+        object.__setattr__(
+            self, "t_step", check_number("t_step", self.t_step, unit="s", low=-1e9, high=1e9)
+        )
+
+    @property
+    def nv(self) -> int:
+        """Number of joints."""
+        return self.q_start.size
+
+    def initial(self) -> np.ndarray:
+        """A step starts from q_start (even when t_step = 0), like the analysis step input."""
+        return self.q_start.copy()
+
+    def sample(self, t: np.ndarray) -> JointSamples:
+        """q_start before t_step, q_goal from t_step on; zero velocity and acceleration."""
+        t = np.asarray(t, dtype=float)
+        after = (t >= self.t_step - 1e-12)[:, None]
+        q = np.where(after, self.q_goal, self.q_start)
         z = np.zeros_like(q)
         return JointSamples(t, q, z, z.copy())
 
@@ -239,8 +291,8 @@ class JointQuintic(JointReference):
     """Time the move begins [s]."""
 
     def __post_init__(self) -> None:
-        a = _vector("q_start", self.q_start, "rad")
-        b = _vector("q_goal", self.q_goal, "rad")
+        a = _vector("q_start", self.q_start, "rad or m")
+        b = _vector("q_goal", self.q_goal, "rad or m")
         if a.shape != b.shape:
             raise ParameterError(
                 f"q_goal must have {a.size} entries like q_start (got {b.size})", "q_goal"
@@ -330,8 +382,8 @@ class JointSine(JointReference):
     """Phase at t = 0 [rad]."""
 
     def __post_init__(self) -> None:
-        c = _vector("center", self.center, "rad")
-        a = np.broadcast_to(_vector("amplitude", self.amplitude, "rad"), c.shape).copy()
+        c = _vector("center", self.center, "rad or m")
+        a = np.broadcast_to(_vector("amplitude", self.amplitude, "rad or m"), c.shape).copy()
         a.setflags(write=False)
         object.__setattr__(self, "center", c)
         object.__setattr__(self, "amplitude", a)

@@ -1,0 +1,234 @@
+"""simulate() and the step-wise Simulator: chunks, state, divergence, warnings, bad inputs."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import robolab.arm as arm
+from robolab import Spec
+from robolab.errors import ParameterError, SimulationError
+
+
+def _ref(robot):
+    return arm.JointQuintic(robot.home, robot.home + 0.2, duration=0.5)
+
+
+def test_simulate_shapes_and_times(panda):
+    """simulate returns round(duration/dt) + 1 samples at t = k dt with consistent shapes."""
+    traj = arm.simulate(panda, arm.ComputedTorque(), _ref(panda), 0.3)
+    n = 301
+    assert len(traj) == n
+    np.testing.assert_allclose(traj.t, np.arange(n) * 1e-3)
+    for a in (traj.q, traj.qd, traj.tau, traj.command, traj.errors, traj.q_des, traj.qd_des):
+        assert a.shape == (n, 7)
+    assert traj.saturated.shape == (n, 7) and traj.saturated.dtype == bool
+    assert traj.ee_position.shape == (n, 3) and traj.ee_rotation.shape == (n, 3, 3)
+    assert traj.joint_names == panda.joint_names and traj.error_labels == panda.joint_names
+    assert traj.manipulability is None and traj.ok and traj.failure is None
+    np.testing.assert_allclose(traj.errors, traj.q_des - traj.q)
+
+
+def test_lazy_ee_fields_are_forward_kinematics(panda):
+    """ee_position / ee_position_des are the forward kinematics of q / q_des."""
+    traj = arm.simulate(panda, arm.ComputedTorque(), _ref(panda), 0.2)
+    for i in (0, 100, 200):
+        M = arm.ee_pose(panda, traj.q[i])
+        np.testing.assert_allclose(traj.ee_position[i], M.translation, atol=1e-12)
+        np.testing.assert_allclose(traj.ee_rotation[i], M.rotation, atol=1e-12)
+        Md = arm.ee_pose(panda, traj.q_des[i])
+        np.testing.assert_allclose(traj.ee_position_des[i], Md.translation, atol=1e-12)
+
+
+def test_chunks_equal_one_run(panda):
+    """Stepping a Simulator in chunks gives exactly the samples of one simulate() call."""
+    ctrl = arm.IndependentJoint()
+    whole = arm.simulate(panda, ctrl, _ref(panda), 0.6)
+    sim = arm.Simulator(panda, ctrl, _ref(panda))
+    parts = [sim.step(n) for n in (1, 99, 250, 250)]
+    q = np.vstack([p.q for p in parts])
+    cmd = np.vstack([p.command for p in parts])
+    np.testing.assert_array_equal(q, whole.q[:600])
+    np.testing.assert_array_equal(cmd, whole.command[:600])
+    assert sim.t == pytest.approx(0.6)
+    np.testing.assert_array_equal(sim.state.q, whole.q[600])
+
+
+def test_reset_starts_over(panda):
+    """reset() returns to t = 0 and the same run repeats bit for bit."""
+    sim = arm.Simulator(panda, arm.ComputedTorque(), _ref(panda))
+    a = sim.step(200)
+    sim.reset()
+    assert sim.t == 0.0
+    b = sim.step(200)
+    np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_state_snapshot(panda):
+    """Simulator.state carries t, q, qd, the last torque and error, and the ee pose."""
+    sim = arm.Simulator(panda, arm.ComputedTorque(), _ref(panda))
+    s0 = sim.state
+    assert s0.t == 0.0 and not s0.tau.any()
+    np.testing.assert_array_equal(s0.q, panda.home)
+    chunk = sim.step(33)
+    s = sim.state
+    assert s.t == pytest.approx(0.033)
+    np.testing.assert_array_equal(s.tau, chunk.tau[-1])
+    np.testing.assert_array_equal(s.error, chunk.errors[-1])
+    np.testing.assert_allclose(s.ee_position, arm.ee_pose(panda, s.q).translation)
+    assert s.manipulability is None and not s.near_singular and s.failure is None
+
+
+def test_set_reference_keeps_time_and_state(planar):
+    """A new target from the gizmo takes over at the next step; the arm does not jump."""
+    hold = arm.CartesianHold(arm.ee_pose(planar, planar.home))
+    sim = arm.Simulator(planar, arm.Cartesian(), hold)
+    sim.step(100)
+    before = sim.state
+    goal = before.ee_position + np.array([0.1, 0.0, -0.1])
+    sim.set_reference(arm.CartesianLine(before.ee_position, goal, duration=1.0, t_start=sim.t))
+    chunk = sim.step(3000)
+    np.testing.assert_array_equal(chunk.q[0], before.q)
+    assert chunk.t[0] == pytest.approx(0.1)
+    assert np.linalg.norm(sim.state.ee_position - goal) < 1e-6
+    assert chunk.manipulability is not None and sim.state.manipulability > 0
+
+
+def test_set_controller_switches_law(planar):
+    """set_controller recompiles at the current state; the command unit follows the law."""
+    sim = arm.Simulator(planar, arm.ComputedTorque(), arm.JointHold(planar.home))
+    assert sim.step(10).command_unit == "N m"
+    sim.set_controller(arm.IndependentJoint())
+    assert sim.step(10).command_unit == "V"
+
+
+def test_continuous_joint_robot_simulates(kinova):
+    """Kinova (continuous joints as cos, sin in pinocchio) tracks under computed torque."""
+    ref = arm.JointQuintic(kinova.home, kinova.home + 0.3, duration=1.0)
+    traj = arm.simulate(kinova, arm.ComputedTorque(), ref, 1.5)
+    assert traj.ok and np.abs(traj.errors).max() < 1e-3
+
+
+def _runaway_robot_setup(single):
+    drive = arm.Drive(gear_ratio=50, rotor_inertia=5e-5, effort_limit=1e9)
+    ctrl = arm.ComputedTorque(Kp=1e8, Kd=0.0)  # w_n dt = 10 >> 2: unstable at 1 kHz
+    return drive, ctrl
+
+
+def test_divergence_stops_with_a_message(single):
+    """A diverging run stops early: the trajectory carries a SimulationError message."""
+    drive, ctrl = _runaway_robot_setup(single)
+    traj = arm.simulate(single, ctrl, arm.JointStep([0.0], [0.1]), 2.0, drives=drive)
+    assert not traj.ok
+    assert 0 < len(traj) < 2001
+    assert np.all(np.isfinite(traj.q)) and np.all(np.abs(traj.qd) <= 100)
+    assert isinstance(traj.failure, SimulationError)
+    assert re.fullmatch(
+        r"simulation diverged at t = \d+\.\d{3} s: joint 'joint1' speed \S+ rad/s exceeds 100 "
+        r"rad/s \(runaway\); lower the gains, check the model or use a smaller dt",
+        str(traj.failure),
+    )
+    with pytest.raises(SimulationError):
+        traj.raise_for_failure()
+
+
+def test_simulator_after_divergence_returns_empty_chunks(single):
+    """After a divergence step() returns empty chunks with the failure (no crash, no hang)."""
+    drive, ctrl = _runaway_robot_setup(single)
+    sim = arm.Simulator(single, ctrl, arm.JointStep([0.0], [0.1]), drives=drive)
+    first = sim.step(2000)
+    assert first.failure is not None
+    again = sim.step(33)
+    assert len(again) == 0 and again.failure is first.failure
+    assert sim.state.failure is first.failure
+    sim.reset()
+    assert sim.failure is None
+
+
+def test_saturation_warning(single):
+    """A command beyond the effort limit is clipped, flagged per sample and warned once."""
+    traj = arm.simulate(
+        single, arm.ComputedTorque(spec=Spec(0.05, 0.05)), arm.JointStep([0.0], [1.0]), 0.5
+    )
+    assert traj.saturated[:, 0].any()
+    assert np.abs(traj.tau).max() == pytest.approx(20.0)
+    i = int(np.argmax(traj.saturated[:, 0]))
+    assert traj.warnings == (
+        f"joint 'joint1' reached its effort limit 20 N m at t = {traj.t[i]:.3f} s: the torque "
+        "is clipped, so the error dynamics no longer hold",
+    )
+
+
+def test_joint_limit_warning(planar):
+    """Leaving the URDF limits is reported once (the simulation does not stop it)."""
+    ref = arm.JointQuintic(planar.home, np.array([0.4, 2.9]), duration=0.5)
+    traj = arm.simulate(planar, arm.ComputedTorque(), ref, 0.8)
+    assert any(
+        w.startswith("joint 'elbow' left its limits [-2.8, 2.8] rad at t = ") for w in traj.warnings
+    )
+
+
+def test_design_warnings_reach_the_trajectory(planar):
+    """The independent-joint design's warnings (from robolab.design) are passed on."""
+    traj = arm.simulate(planar, arm.IndependentJoint(), arm.JointHold(planar.home), 0.01)
+    assert traj.warnings and all(w.startswith("joint '") for w in traj.warnings)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        (
+            lambda r: arm.simulate(r, arm.ComputedTorque(), arm.JointHold([0.0]), 1.0),
+            SimulationError,
+            "the reference has 1 joints but 'planar_2r' has 2 (shoulder, elbow)",
+        ),
+        (
+            lambda r: arm.simulate(r, arm.Cartesian(), arm.JointHold([0.0, 0.0]), 1.0),
+            SimulationError,
+            "Cartesian control follows a Cartesian reference (CartesianHold, CartesianLine, "
+            "CartesianPath); got JointHold",
+        ),
+        (
+            lambda r: arm.simulate(r, arm.ComputedTorque(), arm.CartesianHold([0, 0, 1]), 1.0),
+            SimulationError,
+            "ComputedTorque follows a joint-space reference (JointHold, JointStep, JointQuintic, "
+            "JointPath, JointSine); got CartesianHold",
+        ),
+        (
+            lambda r: arm.simulate(r, "PD", arm.JointHold([0.0, 0.0]), 1.0),
+            SimulationError,
+            "controller must be an IndependentJoint, ComputedTorque or Cartesian (got str)",
+        ),
+        (
+            lambda r: arm.simulate(r, arm.ComputedTorque(), arm.JointHold([0.0, 0.0]), 1.0, dt=0.5),
+            ParameterError,
+            "dt must be a finite number in (0, 0.1] s (got 0.5)",
+        ),
+        (
+            lambda r: arm.simulate(r, arm.ComputedTorque(), arm.JointHold([0.0, 0.0]), -1.0),
+            ParameterError,
+            "duration must be a finite number in (0, 2000] s (got -1)",
+        ),
+        (
+            lambda r: arm.simulate(
+                r, arm.ComputedTorque(), arm.JointHold([0.0, 0.0]), 1.0, theta0=[0.0]
+            ),
+            ParameterError,
+            "theta0 must be 2 finite numbers, one per joint of 'planar_2r' (got [0.0])",
+        ),
+        (
+            lambda r: arm.simulate(
+                r, arm.ComputedTorque(), arm.JointHold([0.0, 0.0]), 1.0, integrator="rk45"
+            ),
+            SimulationError,
+            "integrator must be 'euler' or 'rk4' (got 'rk45')",
+        ),
+    ],
+)
+def test_bad_inputs_raise_named_errors(planar, call, error, message):
+    """Bad simulate() arguments raise the robolab error family with the exact message."""
+    with pytest.raises(error) as exc:
+        call(planar)
+    assert str(exc.value) == message
