@@ -1,0 +1,1 @@
+"""Command-line tools: headless screenshots (shot), benchmarks, load tests."""
