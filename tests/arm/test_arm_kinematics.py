@@ -154,3 +154,15 @@ def test_inverse_needs_square_jacobian(panda):
         "inverse='inverse' needs a square Jacobian; the task has 6 rows and the robot 7 "
         "joints: choose 'pinv', 'dls' or 'sr'"
     )
+
+
+def test_kinematics_thread_safe_on_a_shared_robot(panda):
+    """Threads sharing one Robot get the same Jacobians as a serial loop (per-thread Data)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    thetas = [_random_theta(panda, s) for s in range(64)]
+    serial = [arm.jacobian(panda, th) for th in thetas]
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        threaded = list(pool.map(lambda th: arm.jacobian(panda, th), thetas * 4))
+    for i, J in enumerate(threaded):
+        np.testing.assert_array_equal(J, serial[i % 64])

@@ -232,3 +232,37 @@ def test_bad_inputs_raise_named_errors(planar, call, error, message):
     with pytest.raises(error) as exc:
         call(planar)
     assert str(exc.value) == message
+
+
+def test_semi_implicit_euler_update(panda):
+    """Recorded samples obey v' = v + dt theta'' and theta' = theta + dt v' (semi-implicit)."""
+    traj = arm.simulate(panda, arm.ComputedTorque(), _ref(panda), 0.2)
+    dt = traj.dt
+    np.testing.assert_allclose(traj.qd[1:], traj.qd[:-1] + dt * traj.qdd[:-1], atol=1e-12)
+    np.testing.assert_allclose(traj.q[1:], traj.q[:-1] + dt * traj.qd[1:], atol=1e-12)
+
+
+def test_computed_torque_command_is_176_50(panda):
+    """The recorded command is D(theta) v + C + G + F with v = theta_d'' + K_D e' + K_P e,
+    recomputed independently with pinocchio's rnea on the recorded state."""
+    import pinocchio as pin
+
+    ctrl = arm.ComputedTorque(spec=Spec(0.05, 0.5))
+    ref = arm.JointSine(panda.home, 0.3, frequency=1.0)
+    theta0 = panda.home + 0.02
+    traj = arm.simulate(panda, ctrl, ref, 0.3, theta0=theta0)
+    drives = arm.drives_for(panda)
+    model = pin.Model(panda.model)
+    model.armature = np.array([d.reflected_inertia for d in drives])
+    data = model.createData()
+    B = np.array([d.reflected_friction for d in drives])
+    Kp, Kd = ctrl.gains(panda.nv)
+    s = ref.sample(traj.t)
+    for i in (0, 1, 150, 300):
+        v_cmd = s.qdd[i] + Kd * (s.qd[i] - traj.qd[i]) + Kp * (s.q[i] - traj.q[i])
+        tau = pin.rnea(model, data, traj.q[i], traj.qd[i], v_cmd) + B * traj.qd[i]
+        np.testing.assert_allclose(traj.command[i], tau, rtol=1e-10, atol=1e-9)
+    # and the plant's acceleration is the forward dynamics of the applied torque
+    for i in (0, 150):
+        a = pin.aba(model, data, traj.q[i], traj.qd[i], traj.tau[i] - B * traj.qd[i])
+        np.testing.assert_allclose(traj.qdd[i], a, rtol=1e-9, atol=1e-9)

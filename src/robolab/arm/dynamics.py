@@ -216,13 +216,8 @@ def effective_inertia(
     ds = drives_for(robot, drives)
     q = robot.to_pinocchio(theta)
     model = robot.model
-    saved = model.armature.copy()
-    model.armature[:] = 0.0
-    try:
-        D = pin.crba(model, robot.data, q)
-    finally:
-        model.armature[:] = saved
-    return np.diag(D).copy() + _vec(ds, "reflected_inertia")
+    D = pin.crba(model, robot.work_data(), q)  # includes model.armature (0 for a URDF)
+    return np.diag(D) - model.armature + _vec(ds, "reflected_inertia")
 
 
 def inertia_range(

@@ -70,8 +70,9 @@ def ee_pose(robot: Robot, theta: np.ndarray, frame: str | None = None) -> pin.SE
     """World pose of the end-effector frame (or ``frame``) at configuration theta."""
     fid = robot.ee_frame_id if frame is None else robot.model.getFrameId(frame)
     q = robot.to_pinocchio(theta)
-    pin.forwardKinematics(robot.model, robot.data, q)
-    return pin.updateFramePlacement(robot.model, robot.data, fid).copy()
+    data = robot.work_data()
+    pin.forwardKinematics(robot.model, data, q)
+    return pin.updateFramePlacement(robot.model, data, fid).copy()
 
 
 def jacobian(robot: Robot, theta: np.ndarray) -> np.ndarray:
@@ -81,7 +82,7 @@ def jacobian(robot: Robot, theta: np.ndarray) -> np.ndarray:
     derivative with respect to its angle).
     """
     q = robot.to_pinocchio(theta)
-    J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, _LWA)
+    J = pin.computeFrameJacobian(robot.model, robot.work_data(), q, robot.ee_frame_id, _LWA)
     # eigenpy hands a 6 x 1 matrix back as shape (6,): keep it two-dimensional.
     return np.array(J).reshape(6, robot.nv)
 
@@ -90,8 +91,9 @@ def jacobian_dot_v(robot: Robot, theta: np.ndarray, v: np.ndarray) -> np.ndarray
     """J'(theta, theta') theta' of 176.53, shape (6,): [p''; w'] when theta'' = 0."""
     q = robot.to_pinocchio(theta)
     v = np.asarray(v, dtype=float)
-    pin.forwardKinematics(robot.model, robot.data, q, v, np.zeros(robot.nv))
-    acc = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.ee_frame_id, _LWA)
+    data = robot.work_data()
+    pin.forwardKinematics(robot.model, data, q, v, np.zeros(robot.nv))
+    acc = pin.getFrameClassicalAcceleration(robot.model, data, robot.ee_frame_id, _LWA)
     return np.asarray(acc.vector).copy()
 
 

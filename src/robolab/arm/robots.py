@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -348,9 +349,10 @@ def _replace(info: RobotInfo, **changes) -> RobotInfo:
 class Robot:
     """A loaded robot: pinocchio model of the controlled joints, limits, URDF for display.
 
-    Build with :func:`load_robot`. Attributes are read-only by convention; ``data`` is the
-    pinocchio workspace of :attr:`model` used by the convenience methods (not thread-safe:
-    give each worker its own ``Robot`` or copy the model).
+    Build with :func:`load_robot`. Attributes are read-only by convention. One Robot may be
+    shared by several threads (e.g. the studio's per-student workers): the functions of
+    :mod:`robolab.arm` compute in :meth:`work_data`, a pinocchio workspace per thread, and
+    simulators copy the model.
     """
 
     info: RobotInfo
@@ -358,7 +360,8 @@ class Robot:
     model: pin.Model
     """pinocchio model of the controlled joints (locked joints removed)."""
     data: pin.Data
-    """pinocchio workspace for :attr:`model`."""
+    """A pinocchio workspace for :attr:`model` (for the caller's own use; robolab.arm's
+    functions use :meth:`work_data` instead)."""
     joint_names: tuple[str, ...]
     """Controlled joint names, in pinocchio (= theta) order."""
     joint_kinds: tuple[JointKind, ...]
@@ -417,6 +420,7 @@ class Robot:
         self.info = info
         self.model = model
         self.data = model.createData()
+        self._tls = threading.local()
         self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
         self.joint_kinds = tuple(kinds)
         self.nv = int(model.nv)
@@ -461,6 +465,13 @@ class Robot:
         home.setflags(write=False)
         self.home = home
         return self
+
+    def work_data(self) -> pin.Data:
+        """A pinocchio Data for :attr:`model` private to the calling thread."""
+        data = getattr(self._tls, "data", None)
+        if data is None:
+            data = self._tls.data = self.model.createData()
+        return data
 
     # -- identity -------------------------------------------------------------------------
 

@@ -43,6 +43,9 @@ Controller = IndependentJoint | ComputedTorque | Cartesian
 Reference = JointReference | CartesianReference
 
 _MAX_STEPS = 2_000_000
+# numpy >= 2 has clip as a single ufunc (one call instead of minimum + maximum).
+_clip = getattr(getattr(np, "_core", None), "umath", None)
+_clip = getattr(_clip, "clip", None) or np.clip
 _CHECK_EVERY = 16  # divergence check interval [steps]; NaN persists, so nothing is missed
 
 
@@ -62,6 +65,8 @@ class Trajectory:
     """Joint coordinates theta [rad or m], shape (n, nv)."""
     qd: np.ndarray
     """Joint velocities theta' [rad/s or m/s], shape (n, nv)."""
+    qdd: np.ndarray
+    """Joint accelerations theta'' over each step [rad/s^2 or m/s^2], shape (n, nv)."""
     tau: np.ndarray
     """Joint torques applied by the drives after saturation [N m or N], shape (n, nv)."""
     command: np.ndarray
@@ -345,8 +350,13 @@ class Simulator:
     # -- control --------------------------------------------------------------------------
 
     def reset(self, theta0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
-        """Back to t = 0 at theta0 (default: the reference's start, or the robot's home for a
-        Cartesian reference) with velocity v0 (default 0)."""
+        """Back to t = 0 at theta0 [rad or m] with velocity v0 [rad/s or m/s].
+
+        Defaults: the values given to the constructor, else the reference's start
+        (``reference.initial()``: theta_d(0), or q_start of a JointStep) or the robot's home
+        for a Cartesian reference, and zero velocity. The controller is recompiled there
+        (an independent-joint design is evaluated at theta0 unless it names design_theta).
+        """
         robot = self._robot
         nv = robot.nv
         if theta0 is None:
@@ -446,19 +456,26 @@ class Simulator:
         is_cart = isinstance(samples, CartesianSamples)
         if is_cart:
             law.reset()
-        X = np.empty((n, 2 * nv))
-        U = np.empty((n, nv))
+        # One record row per sample: [theta, theta', (loop terms), theta'', command, 1].
+        rec = np.empty((n, 8 * nv + 1))
         if self._integrator == "euler":
-            done, msg = self._run_euler(n, X, U, integrate_last)
+            done, msg = self._run_euler(n, rec, integrate_last)
         else:
-            done, msg = self._run_rk4(n, X, U, integrate_last)
+            done, msg = self._run_rk4(n, rec, integrate_last)
         # Trim any non-finite / runaway rows recorded between two checks.
-        good = np.all(np.isfinite(X[:done]), axis=1) & np.all(
-            np.abs(X[:done, nv:]) <= self._runaway, axis=1
-        )
+        X = rec[:done, : 2 * nv]
+        good = np.all(np.isfinite(X), axis=1) & np.all(np.abs(X[:, nv:]) <= self._runaway, axis=1)
         if not good.all():
             done = int(np.argmin(good))
-        X, U = X[:done], U[:done]
+        X = rec[:done, : 2 * nv]
+        A = rec[:done, 6 * nv : 7 * nv]
+        U = rec[:done, 7 * nv : 8 * nv]
+        if (
+            self._integrator == "euler"
+            and isinstance(law, _CTLaw)
+            and law.mode == "inverse_dynamics"
+        ):
+            U = U + self._Bp * X[:, nv:]  # the fused loop records D v + C + G; command adds F
         t = (k0 + np.arange(done)) * dt
         steps_taken = done if (integrate_last or msg is not None) else max(done - 1, 0)
         self._k = k0 + (steps_taken if msg is None else done)
@@ -490,6 +507,7 @@ class Simulator:
             t=t,
             q=q,
             qd=qd,
+            qdd=A,
             tau=T,
             command=U,
             command_unit="V" if law.output == "voltage" else "N m",
@@ -517,6 +535,7 @@ class Simulator:
             t=np.empty(0),
             q=z,
             qd=z.copy(),
+            qdd=z.copy(),
             tau=z.copy(),
             command=z.copy(),
             command_unit="V" if self._law.output == "voltage" else "N m",
@@ -620,35 +639,88 @@ class Simulator:
             raw = self._tpv * np.clip(U, -self._vlim, self._vlim) - self._bemf * qd
         return np.clip(raw, -self._lim, self._lim)
 
-    def _buffers(self):
-        # Two state buffers z = [q; v; a] used alternately: semi-implicit Euler
-        #   v' = v + dt a,  q' = q + dt v' = q + dt v + dt^2 a
-        # is then ONE matrix product x' = M z written into the other buffer (fewer numpy calls
-        # per step than four vector updates; this loop is what the benchmark measures).
+    def _buffers(self, G: np.ndarray | None = None):
+        # Two buffers z = [theta; v; g; f; lo; hi; a; u; 1] used alternately. Semi-implicit
+        # Euler
+        #   v' = v + dt a,  theta' = theta + dt v' = theta + dt v + dt^2 a
+        # is ONE matrix product that also yields the next step's linear terms: g' = G x' (the
+        # computed-torque PD part, G = [K_P K_D]), f' = B v' (the drives' viscous friction)
+        # and the effort limits shifted by it, lo' = -limit - f', hi' = limit - f' (so
+        # clip(r + f, -limit, limit) - f = clip(r, lo, hi) is a single call). One row copy
+        # records the whole sample. Fewer numpy calls per step: this loop is what the benchmark
+        # measures.
         nv = self._robot.nv
         dt = self._dt
         eye = np.eye(nv)
         zero = np.zeros((nv, nv))
-        M = np.block([[eye, dt * eye, dt * dt * eye], [zero, eye, dt * eye]])
-        zs = (np.zeros(3 * nv), np.zeros(3 * nv))
-        zs[0][: 2 * nv] = self._x
+        col = np.zeros((nv, 1))
+        zr = [zero] * 8
+        step_q = np.hstack([eye, dt * eye, *zr[:4], dt * dt * eye, zero, col])
+        step_v = np.hstack([zero, eye, *zr[:4], dt * eye, zero, col])
+        step = np.vstack([step_q, step_v])
+        G = np.zeros((nv, 2 * nv)) if G is None else G
+        B = np.hstack([zero, np.diag(self._Bp)])
+        lim = np.minimum(self._lim, 1e300)[:, None]  # finite: the product must not make NaN
+        Bstep = B @ step
+        one = np.zeros((nv, 8 * nv + 1))
+        one[:, -1:] = lim
+        M = np.vstack([step, G @ step, Bstep, -one - Bstep, one - Bstep])
+        zs = (np.zeros(8 * nv + 1), np.zeros(8 * nv + 1))
+        for z in zs:
+            z[-1] = 1.0
+        z0 = zs[0]
+        z0[: 2 * nv] = self._x
+        z0[2 * nv : 3 * nv] = G @ self._x
+        z0[3 * nv : 4 * nv] = self._Bp * self._v
+        z0[4 * nv : 5 * nv] = -lim[:, 0] - self._Bp * self._v
+        z0[5 * nv : 6 * nv] = lim[:, 0] - self._Bp * self._v
         conv = self._robot.has_continuous
         views = []
         for z in zs:
             q = z[:nv]
-            views.append((z, z[: 2 * nv], q, z[nv : 2 * nv], z[2 * nv :], self._pq if conv else q))
+            views.append(
+                (
+                    z,
+                    z[: 6 * nv],  # written by the product
+                    z[: 2 * nv],  # x = [theta; v]
+                    q,
+                    z[nv : 2 * nv],  # v
+                    z[2 * nv : 3 * nv],  # g = G x
+                    z[3 * nv : 4 * nv],  # f = B v
+                    z[4 * nv : 5 * nv],  # lo = -limit - f
+                    z[5 * nv : 6 * nv],  # hi = limit - f
+                    z[6 * nv : 7 * nv],  # a
+                    z[7 * nv : 8 * nv],  # u
+                    self._pq if conv else q,
+                )
+            )
         return M, views
 
-    def _run_euler(self, n, X, U, integrate_last):
+    def _finish_euler(self, views, cur, n, done, msg, integrate_last):
+        if not integrate_last and msg is None:
+            # The last row is the final state; drop the extra update (its buffer is intact).
+            cur = 1 - cur
+        elif not integrate_last and done == n:
+            cur = 1 - cur
+            msg = self._divergence_of(views[cur][4], views[cur][2], (self._k + n - 1) * self._dt)
+        self._x[:] = views[cur][2]
+        self._sync_pq()
+        if msg is None:
+            steps = n if integrate_last else n - 1
+            msg = self._divergence((self._k + steps) * self._dt)
+        return done, msg
+
+    def _run_euler(self, n, rec, integrate_last):
         if isinstance(self._law, _CTLaw):
-            return self._run_euler_ct(n, X, U, integrate_last)
+            return self._run_euler_ct(n, rec, integrate_last)
         law = self._law
+        robot = self._robot
         M, views = self._buffers()
         m, d = self._plant, self._pdata
         aba, dot = pin.aba, np.dot
         world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
-        mn, mx, mul = np.minimum, np.maximum, np.multiply
-        nv = self._robot.nv
+        clip, mul = _clip, np.multiply
+        nv = robot.nv
         hi = self._lim
         lo = -hi
         Bp = self._Bp
@@ -658,117 +730,97 @@ class Simulator:
         vhi = self._vlim
         vlo = -vhi
         vclip = bool(np.any(np.isfinite(vhi)))
-        conv = self._robot.has_continuous
+        conv = robot.has_continuous
         tau = np.empty(nv)
         tmp = np.empty(nv)
         k0, dt = self._k, self._dt
-        last = n - 1
         cur = 0
         msg = None
         done = n
-        for i in range(n):
-            z, x, q, v, acc, pq = views[cur]
-            X[i] = x
-            u = law(i, x, q, v, pq)
-            U[i] = u
-            if i == last and not integrate_last:
-                break
-            if voltage:
-                if vclip:
-                    mn(u, vhi, out=tau)
-                    mx(tau, vlo, out=tau)
-                    mul(tau, tpv, out=tau)
+        for b0 in range(0, n, _CHECK_EVERY):
+            for i in range(b0, min(b0 + _CHECK_EVERY, n)):
+                z, _, x, q, v, _, fv, _, _, acc, u_slot, pq = views[cur]
+                u = law(i, x, q, v, pq)
+                u_slot[:] = u
+                if voltage:
+                    if vclip:
+                        clip(u, vlo, vhi, out=tau)
+                        mul(tau, tpv, out=tau)
+                    else:
+                        mul(u, tpv, out=tau)
+                    tau -= mul(bemf, v, out=tmp)  # N K_t (e_m - K_b N theta') / R
+                    clip(tau, lo, hi, out=tau)
                 else:
-                    mul(u, tpv, out=tau)
-                tau -= mul(bemf, v, out=tmp)  # N K_t (e_m - K_b N theta') / R
-                mn(tau, hi, out=tau)
-            else:
-                mn(u, hi, out=tau)
-            mx(tau, lo, out=tau)
-            if fric:
-                tau -= mul(Bp, v, out=tmp)  # viscous friction N^2 B_m theta'
-            acc[:] = aba(m, d, pq, v, tau, world)
-            cur = 1 - cur
-            dot(M, z, out=views[cur][1])
-            if conv:
-                self._pq[:] = self._robot.to_pinocchio(views[cur][2])
-            if i % _CHECK_EVERY == _CHECK_EVERY - 1:
-                msg = self._divergence_of(views[cur][3], views[cur][1], (k0 + i + 1) * dt)
-                if msg is not None:
-                    done = i + 1
-                    break
-        self._x[:] = views[cur][1]
-        if msg is None:
-            msg = self._divergence((k0 + n) * dt)
-        return done, msg
+                    clip(u, lo, hi, out=tau)
+                if fric:
+                    tau -= fv  # viscous friction N^2 B_m theta'
+                acc[:] = aba(m, d, pq, v, tau, world)
+                rec[i] = z
+                cur = 1 - cur
+                dot(M, z, out=views[cur][1])
+                if conv:
+                    self._pq[:] = robot.to_pinocchio(views[cur][3])
+            msg = self._divergence_of(views[cur][4], views[cur][2], (k0 + i + 1) * dt)
+            if msg is not None:
+                done = i + 1
+                break
+        return self._finish_euler(views, cur, n, done, msg, integrate_last)
 
-    def _run_euler_ct(self, n, X, U, integrate_last):
-        # The computed-torque law inlined (same arithmetic as _CTLaw.__call__): the friction
-        # product B theta' is shared between the controller's F(theta') and the plant's
-        # friction because both come from the same drives (the model error only perturbs
-        # masses and inertias).
+    def _run_euler_ct(self, n, rec, integrate_last):
+        # The computed-torque law inlined (same arithmetic as _CTLaw.__call__), with its PD
+        # term G x and the friction B theta' delivered by the integration product (see
+        # _buffers). B theta' serves both the controller's F(theta') and the plant's friction:
+        # both are N^2 B_m of the same drives (the model error only perturbs masses and
+        # inertias).
         law = self._law
         assert isinstance(law, _CTLaw)
-        M, views = self._buffers()
+        robot = self._robot
+        M, views = self._buffers(law._G)
         m, d = self._plant, self._pdata
         mc, dc = law._model, law._data
         aba, rnea, dot = pin.aba, pin.rnea, np.dot
         world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
-        mn, mx, mul, sub = np.minimum, np.maximum, np.multiply, np.subtract
-        nv = self._robot.nv
+        clip, sub = _clip, np.subtract
+        nv = robot.nv
         hi = self._lim
         lo = -hi
-        Bp = self._Bp
-        fric = bool(np.any(Bp != 0.0))  # law._B == Bp: both are N^2 B_m of the same drives
-        G, ff = law._G, law._ff
+        ff = law._ff
         inverse_dynamics = law.mode == "inverse_dynamics"
-        conv = self._robot.has_continuous
+        conv = robot.has_continuous
         buf = np.empty(nv)
         tau = np.empty(nv)
-        fv = np.empty(nv)
         k0, dt = self._k, self._dt
-        last = n - 1
         cur = 0
         msg = None
         done = n
-        for i in range(n):
-            z, x, _, v, acc, pq = views[cur]
-            X[i] = x
-            dot(G, x, out=buf)
-            sub(ff[i + 1], buf, out=buf)
-            if inverse_dynamics:
-                u = rnea(mc, dc, pq, v, buf)  # 176.50: D v + C + G
-                if fric:
-                    u += mul(Bp, v, out=fv)  # + F(theta')
-            else:
-                u = buf  # 176.49 on the desired path (precomputed) + PD
-                if fric:
-                    mul(Bp, v, out=fv)
-            U[i] = u
-            if i == last and not integrate_last:
+        for b0 in range(0, n, _CHECK_EVERY):
+            for i in range(b0, min(b0 + _CHECK_EVERY, n)):
+                z, _, _, _, v, g, fv, lo_f, hi_f, acc, u_slot, pq = views[cur]
+                if inverse_dynamics:
+                    sub(ff[i + 1], g, out=buf)  # v = theta_d'' + K_D e' + K_P e
+                    u_slot[:] = rnea(mc, dc, pq, v, buf)  # 176.50: D v + C + G (F added below)
+                    # applied: clip(D v + C + G + F, -limit, limit) - F (plant friction)
+                    clip(u_slot, lo_f, hi_f, out=tau)
+                else:
+                    sub(ff[i + 1], g, out=u_slot)  # 176.49 on the desired path + PD
+                    clip(u_slot, lo, hi, out=tau)
+                    sub(tau, fv, out=tau)  # the plant's friction
+                acc[:] = aba(m, d, pq, v, tau, world)
+                rec[i] = z
+                cur = 1 - cur
+                dot(M, z, out=views[cur][1])
+                if conv:
+                    self._pq[:] = robot.to_pinocchio(views[cur][3])
+            msg = self._divergence_of(views[cur][4], views[cur][2], (k0 + i + 1) * dt)
+            if msg is not None:
+                done = i + 1
                 break
-            mn(u, hi, out=tau)
-            mx(tau, lo, out=tau)
-            if fric:
-                sub(tau, fv, out=tau)
-            acc[:] = aba(m, d, pq, v, tau, world)
-            cur = 1 - cur
-            dot(M, z, out=views[cur][1])
-            if conv:
-                self._pq[:] = self._robot.to_pinocchio(views[cur][2])
-            if i % _CHECK_EVERY == _CHECK_EVERY - 1:
-                msg = self._divergence_of(views[cur][3], views[cur][1], (k0 + i + 1) * dt)
-                if msg is not None:
-                    done = i + 1
-                    break
-        self._x[:] = views[cur][1]
-        if msg is None:
-            msg = self._divergence((k0 + n) * dt)
-        return done, msg
+        return self._finish_euler(views, cur, n, done, msg, integrate_last)
 
-    def _run_rk4(self, n, X, U, integrate_last):
+    def _run_rk4(self, n, rec, integrate_last):
         law = self._law
         robot = self._robot
+        nv = robot.nv
         x, q, v, pq = self._x, self._q, self._v, self._pq
         m, d = self._plant, self._pdata
         dt = self._dt
@@ -789,13 +841,14 @@ class Simulator:
 
         last = n - 1
         for i in range(n):
-            X[i] = x
             u = np.array(law(i, x, q, v, pq))
-            U[i] = u
-            if i == last and not integrate_last:
-                break
             q0, v0 = q.copy(), v.copy()
             a1 = acc(u, q0, v0)
+            rec[i, : 2 * nv] = x
+            rec[i, 6 * nv : 7 * nv] = a1
+            rec[i, 7 * nv : 8 * nv] = u
+            if i == last and not integrate_last:
+                break
             v2 = v0 + 0.5 * dt * a1
             a2 = acc(u, q0 + 0.5 * dt * v0, v2)
             v3 = v0 + 0.5 * dt * a2
@@ -828,9 +881,11 @@ def simulate(
     """Run ``controller`` on ``robot`` following ``reference`` for ``duration`` seconds.
 
     Returns round(duration/dt) + 1 samples from t = 0 (fewer, with ``failure`` set, if the
-    run diverged: see the module docstring). ``theta0`` defaults to the reference's start
-    (joint references) or the robot's home (Cartesian references); ``drives`` to robolab's
-    default drive per joint (:func:`robolab.arm.drives_for`).
+    run diverged: see the module docstring). ``duration`` and ``dt`` are in seconds;
+    ``theta0`` [rad or m] defaults to the reference's start (``reference.initial()``) or the
+    robot's home (Cartesian references), ``v0`` [rad/s] to zero; ``drives`` to robolab's
+    default drive per joint (:func:`robolab.arm.drives_for`); ``runaway_velocity`` [rad/s]
+    is the joint speed taken as divergence.
     """
     sim = Simulator(
         robot,
