@@ -120,13 +120,25 @@ def _fmt_pole(p: complex) -> str:
     return f"{p.real:.4g} {'+' if p.imag > 0 else '-'} {abs(p.imag):.4g}j"
 
 
-def _finite(name: str, *arrays: np.ndarray) -> None:
-    for a in arrays:
-        if not np.isfinite(a).all():
-            raise AnalysisError(
-                f"the {name} is not finite (overflow): the loop's numbers are too extreme "
-                "to simulate; check the motor constants and gains"
-            )
+def _finite(name: str, a: np.ndarray) -> None:
+    if not np.isfinite(a).all():
+        raise AnalysisError(
+            f"the {name} is not finite (overflow): the loop's numbers are too extreme "
+            "to simulate; check the motor constants and gains"
+        )
+
+
+_UNIT_GRID: dict[int, np.ndarray] = {}
+
+
+def _grid(t_final: float, n: int) -> np.ndarray:
+    """n evenly spaced times from 0 to t_final [s] (the unit grid is cached)."""
+    unit = _UNIT_GRID.get(n)
+    if unit is None:
+        unit = _UNIT_GRID.setdefault(n, np.linspace(0.0, 1.0, n))
+    t = unit * t_final
+    t[-1] = t_final
+    return t
 
 
 def analyze(
@@ -189,32 +201,31 @@ def analyze(
 
     # -- time grid ----------------------------------------------------------------------
     if t_final is None:
-        ref_resp = [(num, y_final if stable else 1.0)]
-        t_ref, cap = choose_t_final(poles, char, ref_resp, n)
+        responses = [(num, y_final if stable else 1.0)]
         if stable:
-            t_dist, _ = choose_t_final(poles, char, [(dnum, d_final)], n)
-        else:
-            t_dist = t_ref
+            responses.append((dnum, d_final))
+        times, cap = choose_t_final(poles, char, responses, n)
+        t_ref = times[0]
+        t_dist = times[1] if stable else t_ref
         auto = True
     else:
         t_ref = t_dist = float(t_final)
         cap = math.inf
         auto = False
+    # one simulation for both experiments unless their transients differ a lot in length
     shared = 0.5 * t_ref <= t_dist <= 2.0 * t_ref
     if shared:
         t_dist = t_ref
+    cols = ("ref", "dist") if shared else ("ref",)
 
-    def run_ref(tf: float) -> tuple[np.ndarray, np.ndarray]:
-        cols = ("ref", "dist") if shared else ("ref",)
-        return np.linspace(0.0, tf, n), simulate(loop, tf, n, cols)
-
-    t, sim = run_ref(t_ref)
+    t = _grid(t_ref, n)
+    sim = simulate(loop, t_ref, n, cols)
+    _finite("step response", sim)
     y, dy = sim[0, :, 0], sim[1, :, 0]
-    _finite("step response", y)
     if stable:
         metrics = step_metrics(t, y, dy, y_final)
         if auto:
-            # the pole-based estimate is checked against the response itself (at most once)
+            # the pole-based estimate is checked against the response itself (once)
             ts = metrics.settling_time
             retry = None
             if math.isnan(ts) and t_ref < cap:
@@ -225,16 +236,17 @@ def analyze(
                 t_ref = retry
                 if shared:
                     t_dist = t_ref
-                t, sim = run_ref(t_ref)
+                t = _grid(t_ref, n)
+                sim = simulate(loop, t_ref, n, cols)
+                _finite("step response", sim)
                 y, dy = sim[0, :, 0], sim[1, :, 0]
-                _finite("step response", y)
                 metrics = step_metrics(t, y, dy, y_final)
         if math.isnan(metrics.settling_time):
             warnings.append(
                 f"the step response has not settled within 2 % of its final value by "
                 f"t = {t[-1]:.4g} s: the settling time is unknown (nan)"
                 + (
-                    f"; the oscillation needs {n_samples} samples over at most {cap:.4g} s, "
+                    f"; the oscillation needs {n} samples over at most {cap:.4g} s, "
                     "raise n_samples to see more"
                     if auto and t_ref >= cap
                     else ""
@@ -248,21 +260,20 @@ def analyze(
     xs = sim[:nx, :, 0]
     e = loop.c_e @ xs + loop.d_e
     de = (loop.c_e @ loop.a) @ xs + float(loop.c_e @ loop.b_r)
-    _finite("motor voltage", e)
-    i_pk = int(np.argmax(np.abs(e)))
-    _, e_pk = peak_of(t, e, de, 1.0 if e[i_pk] >= 0 else -1.0)
+    sign = 1.0 if e.max() >= -e.min() else -1.0
+    _, e_pk = peak_of(t, e, de, sign)
     voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
 
     # -- load disturbance ---------------------------------------------------------------
     if shared:
         td, yd, dyd = t, sim[0, :, 1], sim[1, :, 1]
     else:
-        td = np.linspace(0.0, t_dist, n)
+        td = _grid(t_dist, n)
         simd = simulate(loop, t_dist, n, ("dist",))
+        _finite("disturbance response", simd)
         yd, dyd = simd[0, :, 0], simd[1, :, 0]
-    _finite("disturbance response", yd)
-    i_pk = int(np.argmax(np.abs(yd)))
-    d_tpk, d_pk = peak_of(td, yd, dyd, 1.0 if yd[i_pk] >= 0 else -1.0)
+    sign = 1.0 if yd.max() >= -yd.min() else -1.0
+    d_tpk, d_pk = peak_of(td, yd, dyd, sign)
     disturbance = Disturbance(
         t=td,
         y=yd,

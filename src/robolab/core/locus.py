@@ -30,9 +30,11 @@ __all__ = [
     "breakaway_points",
     "crossings",
     "match_branches",
+    "match_t",
     "poly_roots",
     "root_locus",
     "roots",
+    "roots_t",
 ]
 
 K_SPAN = 10.0
@@ -40,6 +42,13 @@ K_SPAN = 10.0
 
 K_PAST = 3.0
 """... and to at least this multiple of the largest break-point or crossing gain."""
+
+JUMP_TARGET = 0.04
+"""Largest step of a branch between neighbouring gains, relative to |s| + the locus scale
+(the larger of |open-loop poles and zeros|), that the refinement aims at."""
+
+JUMP_REFINE = 0.08
+"""A step above this relative size triggers one refinement pass of the gain grid."""
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 _RECON_TOL = 1e-9  # backward-error bound on the scaled monic coefficients (|b_i| <= 1)
@@ -221,11 +230,9 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     real = disc >= 0.0
     sq = np.sqrt(np.abs(disc))
     t = -0.5 * (b1 + np.copysign(sq, b1))
-    nz = t != 0.0
-    r2 = b2 / np.where(nz, t, 1.0)
     half = -0.5 * b1
     re1 = np.where(real, t, half)
-    re2 = np.where(real, np.where(nz, r2, 0.0), half)
+    re2 = np.where(real, b2 / t, half)
     im = np.where(real, 0.0, 0.5 * sq)
     return re1, re2, im
 
@@ -233,70 +240,70 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 _SQRT3_2 = 0.5 * math.sqrt(3.0)
 
 
-def _depressed(a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    """x^3 + a x^2 + b x + c = 0 with x = t - a/3 as t^3 + 3P t + 2Q = 0; returns a/3, P, Q, D."""
-    a3 = a / 3.0
-    a3a3 = a3 * a3
-    big_p = b / 3.0 - a3a3
-    big_q = 0.5 * c + a3 * (a3a3 - 0.5 * b)
-    disc = big_q * big_q + big_p * big_p * big_p
-    return a3, big_p, big_q, disc
-
-
-def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Roots of x^3 + a x^2 + b x + c (real 1-D arrays), shape (n, 3), real arithmetic only.
+def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of x^3 + a x^2 + b x + c (real 1-D arrays), shape (3, n), real arithmetic only.
 
     One real root r first: depressed cubic t^3 + 3P t + 2Q (x = t - a/3), D = Q^2 + P^3;
     D >= 0: Cardano with the cancellation-free cube root u = cbrt(-Q - sign(Q) sqrt(D)),
     t = u - P/u; D < 0: Viete's 2 sqrt(-P) cos(theta - 2 pi k/3), keeping the root of largest
-    magnitude. One guarded Newton step on the undepressed cubic restores the relative
-    accuracy the shift by a/3 costs a small root. Then (x - r)(x^2 + q1 x + q0) is deflated
-    backward (from the constant term) when r is the largest root and forward when it is the
-    smallest (Wilkinson), so the quadratic's roots keep their relative accuracy too.
+    magnitude. When r is much smaller than the other roots, two Newton steps on the
+    undepressed cubic restore the relative accuracy the shift by a/3 costs it. Then
+    (x - r)(x^2 + q1 x + q0) is deflated backward (from the constant term) when r is the
+    largest root and forward when it is the smallest (Wilkinson), so the quadratic's roots
+    keep their relative accuracy too. Also returns the relative residual of the equation
+    the deflation does not enforce (nan/large flags a row for the eigenvalue fallback).
     """
     n = a.shape[0]
-    a3, big_p, big_q, disc = _depressed(a, b, c)
-    sq = np.sqrt(np.abs(disc))
-    u = np.cbrt(-big_q - np.copysign(sq, big_q))
-    nz = u != 0.0
-    t = u - big_p / np.where(nz, u, 1.0)
-    t = np.where(nz, t, 0.0)
+    a3 = a * (1.0 / 3.0)
+    aa = a3 * a3
+    big_p = b * (1.0 / 3.0) - aa
+    big_q = 0.5 * c + a3 * (aa - 0.5 * b)
+    disc = big_q * big_q + big_p * big_p * big_p
+    u = np.cbrt(-big_q - np.copysign(np.sqrt(np.abs(disc)), big_q))
+    t = u - big_p / u
     three = disc < 0.0
     if three.any():
         idx = np.flatnonzero(three)
         m = np.sqrt(-big_p[idx])
-        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) / 3.0
+        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) * (1.0 / 3.0)
         two_m = 2.0 * m
         sh = a3[idx]
         t0 = two_m * np.cos(theta)  # largest
         t2 = two_m * np.cos(theta + _TWO_PI_3)  # smallest
         t[idx] = np.where(np.abs(t0 - sh) >= np.abs(t2 - sh), t0, t2)
     r = t - a3
-    # guarded Newton step
-    f = ((r + a) * r + b) * r + c
-    df = (3.0 * r + 2.0 * a) * r + b
-    ok = df != 0.0
-    r_new = r - f / np.where(ok, df, 1.0)
-    f_new = ((r_new + a) * r_new + b) * r_new + c
-    r = np.where(ok & (np.abs(f_new) < np.abs(f)), r_new, r)
     rr = r * r
+    ab = np.abs(b)
+    polish = rr * 1e4 < ab
+    if polish.any():
+        idx = np.flatnonzero(polish)
+        ri, ai, bi, ci = r[idx], a[idx], b[idx], c[idx]
+        for _ in range(2):
+            f = ((ri + ai) * ri + bi) * ri + ci
+            df = (3.0 * ri + 2.0 * ai) * ri + bi
+            ri = np.where(df != 0.0, ri - f / np.where(df != 0.0, df, 1.0), ri)
+        r[idx] = ri
+        rr = r * r
     big = rr * np.abs(r) > np.abs(c)
-    safe_r = np.where(big, r, 1.0)
-    q0b = -c / safe_r
     q1f = a + r
-    q1 = np.where(big, (q0b - b) / safe_r, q1f)
+    q0b = -c / r
+    q1 = np.where(big, (q0b - b) / r, q1f)
     q0 = np.where(big, q0b, b + r * q1f)
     re1, re2, im = _quadratic(q1, q0)
-    out = np.empty((n, 3), dtype=complex)
-    out.real[:, 0] = r
-    out.imag[:, 0] = 0.0
-    out.real[:, 1], out.real[:, 2], out.imag[:, 1], out.imag[:, 2] = re1, re2, im, -im
-    # backward error of the factorisation, relative to the size of the roots
-    scale = np.maximum(np.abs(r), np.sqrt(np.abs(q0)) + np.abs(q1))
-    s2 = scale * scale
-    err = np.maximum(
-        np.abs(q1 - r - a) / scale,
-        np.maximum(np.abs(q0 - r * q1 - b) / s2, np.abs(r * q0 + c) / (s2 * scale)),
+    out = np.empty((3, n), dtype=complex)
+    out.real[0] = r
+    out.imag[0] = 0.0
+    out.real[1] = re1
+    out.real[2] = re2
+    out.imag[1] = im
+    out.imag[2] = -im
+    # residual of the equation the deflation did not enforce: backward leaves the x^2
+    # coefficient q1 - r = a, forward the constant -r q0 = c
+    rq0 = r * q0
+    err = np.where(
+        big,
+        np.abs(q1 - r - a) / (np.abs(a) + np.abs(r) + np.abs(q1)),
+        np.abs(rq0 + c) / (np.abs(c) + np.abs(rq0)),
     )
     return out, err
 
@@ -311,55 +318,56 @@ def _companion_roots(b: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(comp)
 
 
+def roots_t(at: np.ndarray) -> np.ndarray:
+    """Roots of monic polynomials given column-wise: ``at`` has shape (d, n), row i holding
+    the coefficient a_(i+1) of x^(d-1-i) for every polynomial x^d + a_1 x^(d-1) + ... + a_d.
+
+    Returns shape (d, n), complex (the gain axis last, contiguous, as the locus works).
+    The batch is scaled by one power of two, s = 2^E x (exact; it only keeps powers of the
+    coefficients from overflowing) and solved in closed form for d <= 3 (quadratic without
+    cancellation; cubic by one real root, Newton where needed and a stable deflation). A
+    cubic whose deflation residual exceeds 1e-9 (or is not finite) is recomputed with
+    ``np.linalg.eigvals``, as are all rows for d >= 4 (Ferrari's quartic loses the small
+    roots of badly scaled rows, e.g. a motor's 1e6 1/s electrical pole next to its
+    60 1/s mechanical one).
+    """
+    d, n = at.shape
+    if d == 0:
+        return np.zeros((0, n), dtype=complex)
+    amax = np.abs(at).max(axis=1).tolist()
+    rs = max((m ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
+    if not math.isfinite(rs):
+        raise AnalysisError("the characteristic polynomial's coefficients are not finite")
+    e = math.frexp(rs)[1] if rs > 0 else 0
+    bt = at if e == 0 else at * np.ldexp(1.0, -e * np.arange(1, d + 1))[:, None]
+    with np.errstate(all="ignore"):
+        if d == 1:
+            x = (-bt).astype(complex)
+        elif d == 2:
+            re1, re2, im = _quadratic(bt[0], bt[1])
+            x = np.empty((2, n), dtype=complex)
+            x.real[0], x.real[1], x.imag[0], x.imag[1] = re1, re2, im, -im
+        elif d == 3:
+            x, err = _cubic(bt[0], bt[1], bt[2])
+            bad = ~(err <= _RECON_TOL)
+            if bad.any():
+                x[:, bad] = _companion_roots(bt[:, bad].T).T
+        else:
+            x = _companion_roots(bt.T).T
+    return x if e == 0 else x * math.ldexp(1.0, e)
+
+
 def poly_roots(coeffs: np.ndarray) -> np.ndarray:
     """Roots of every row of ``coeffs`` (shape (n, d+1), real, highest power first).
 
     Returns shape (n, d), complex; the leading coefficient of every row must be nonzero.
-    The batch is scaled by one power of two, s = 2^E x (exact; it only keeps powers of the
-    coefficients from overflowing) and solved in closed form for d <= 3 (quadratic without
-    cancellation; cubic by one real root, a Newton step and a stable deflation). A cubic row
-    whose factorisation has a backward error above 1e-9 (relative to the size of its
-    roots) is recomputed with ``np.linalg.eigvals``, as are all rows for d >= 4 (Ferrari's
-    quartic loses the small roots of badly scaled rows, e.g. a motor's 1e6 1/s electrical
-    pole next to its 60 1/s mechanical one).
+    Real roots come out with an exactly zero imaginary part and complex ones as exact
+    conjugate pairs for d <= 3. See :func:`roots_t` for the method.
     """
     c = np.asarray(coeffs, dtype=float)
-    n, d1 = c.shape
-    d = d1 - 1
-    if d <= 0:
-        return np.zeros((n, 0), dtype=complex)
-    at = (c[:, 1:] / c[:, :1]).T  # (d, n) monic coefficients a_1 .. a_d
-    amax = np.abs(at).max(axis=1)
-    rs = max((float(m) ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
-    if not math.isfinite(rs):
-        raise AnalysisError("characteristic polynomial coefficients are not finite")
-    e = math.frexp(rs)[1] if rs > 0 else 0
-    bt = at if e == 0 else np.ldexp(at, -e * np.arange(1, d + 1)[:, None])
-    if d == 1:
-        x = (-bt[0]).astype(complex)[:, None]
-    elif d == 2:
-        re1, re2, im = _quadratic(bt[0], bt[1])
-        x = np.empty((n, 2), dtype=complex)
-        x.real[:, 0], x.real[:, 1], x.imag[:, 0], x.imag[:, 1] = re1, re2, im, -im
-    elif d == 3:
-        x, err = _cubic(bt[0], bt[1], bt[2])
-        x = _fix(x, err, bt)
-    else:
-        x = _companion_roots(bt.T)
-    return x if e == 0 else np.ldexp(x.real, e) + 1j * np.ldexp(x.imag, e)
-
-
-def _fix(x: np.ndarray, err: np.ndarray, bt: np.ndarray) -> np.ndarray:
-    """Recompute with eigvals the rows whose backward error ``err`` is not below 1e-9.
-
-    A row of roots that are all zero gives nan (0/0) here and is recomputed too, which is
-    exact for it.
-    """
-    bad = ~(err <= _RECON_TOL)
-    if bad.any():
-        x = x.copy()
-        x[bad] = _companion_roots(bt.T[bad])
-    return x
+    if c.shape[1] <= 1:
+        return np.zeros((c.shape[0], 0), dtype=complex)
+    return roots_t((c[:, 1:] / c[:, :1]).T).T
 
 
 # --------------------------------------------------------------------------------------------
@@ -389,6 +397,43 @@ def _perm_tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     return tab
 
 
+def match_t(rt: np.ndarray) -> np.ndarray:
+    """Reorder the roots ``rt`` (shape (d, n): column i holds the roots at gain i) so that
+    every row is a continuous branch; see :func:`match_branches`."""
+    d, n = rt.shape
+    if n <= 1 or d <= 1:
+        return rt
+    if d > 4:
+        return np.ascontiguousarray(match_branches(rt.T).T)
+    perms, score, comp, ident = _perm_tables(d)
+    # g[j*d + m, i] = Re(conj(r_j(i) - c_i) (r_m(i+1) - c_i)) with c_i the centroid of the
+    # roots at gain i (the squared distances do not change under a common shift, and their
+    # rounding error shrinks from eps |s|^2 to eps spread^2); the gain axis is last, so
+    # this is one contiguous vectorised product
+    c = rt[:, :-1].mean(axis=0)
+    g = ((rt[:, None, :-1] - c).conj() * (rt[None, :, 1:] - c)).real.reshape(d * d, n - 1)
+    step = np.argmax(score @ g, axis=0)  # root perms[step[i]][j] at i+1 continues root j at i
+    moves = np.flatnonzero(step != ident).tolist()
+    if not moves:
+        return rt
+    ids = np.empty(n, dtype=np.intp)
+    if len(moves) <= 64:
+        # sigma_(i+1) = step_i o sigma_i, constant between the moves
+        cum = ident
+        ids[: moves[0] + 1] = ident
+        for a, b in zip(moves, [*moves[1:], n - 1], strict=True):
+            cum = comp[step[a], cum]
+            ids[a + 1 : b + 1] = cum
+    else:
+        ids[0] = ident
+        ids[1:] = step
+        off = 1
+        while off < n:
+            ids[off:] = comp[ids[off:], ids[:-off]]
+            off *= 2
+    return np.take_along_axis(rt, perms[ids].T, axis=0)
+
+
 def match_branches(r: np.ndarray) -> np.ndarray:
     """Reorder each row of ``r`` (shape (n, d)) so that every column is a continuous curve.
 
@@ -404,43 +449,16 @@ def match_branches(r: np.ndarray) -> np.ndarray:
     n, d = r.shape
     if n <= 1 or d <= 1:
         return r.copy()
-    if d > 4:
-        from scipy.optimize import linear_sum_assignment
+    if d <= 4:
+        return np.ascontiguousarray(match_t(np.ascontiguousarray(r.T)).T)
+    from scipy.optimize import linear_sum_assignment
 
-        out = r.copy()
-        for i in range(1, n):
-            cost = np.abs(r[i][None, :] - out[i - 1][:, None]) ** 2
-            _, col = linear_sum_assignment(cost)
-            out[i] = r[i][col]
-        return out
-    perms, score, comp, ident = _perm_tables(d)
-    re = np.ascontiguousarray(r.real.T)
-    im = np.ascontiguousarray(r.imag.T)
-    g = np.empty((d * d, n - 1))
-    for j in range(d):
-        rj, ij = re[j, :-1], im[j, :-1]
-        for m in range(d):
-            g[j * d + m] = rj * re[m, 1:] + ij * im[m, 1:]
-    step = np.argmax(score @ g, axis=0)  # r[i+1][perms[step[i]][j]] continues r[i][j]
-    moves = np.flatnonzero(step != ident)
-    if moves.size == 0:
-        return r.copy()
-    ids = np.empty(n, dtype=np.intp)
-    ids[0] = ident
-    if moves.size <= 64:
-        # sigma_(i+1) = step_i o sigma_i; constant between the moves
-        cum = ident
-        ids[: moves[0] + 1] = ident
-        for a, b in zip(moves, [*moves[1:], n - 1], strict=True):
-            cum = comp[step[a], cum]
-            ids[a + 1 : b + 1] = cum
-    else:
-        ids[1:] = step
-        off = 1
-        while off < n:
-            ids[off:] = comp[ids[off:], ids[:-off]]
-            off *= 2
-    return np.take_along_axis(r, perms[ids], axis=1)
+    out = r.copy()
+    for i in range(1, n):
+        cost = np.abs(r[i][None, :] - out[i - 1][:, None]) ** 2
+        _, col = linear_sum_assignment(cost)
+        out[i] = r[i][col]
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -568,18 +586,21 @@ _UNIT: dict[int, np.ndarray] = {}
 _CLUSTER: dict[int, np.ndarray] = {}
 
 
-def _gain_grid(n_gains: int, special: list[float]) -> tuple[np.ndarray, int]:
+def _gain_grid(
+    n_gains: int, special: list[float], k_start: float = math.inf
+) -> tuple[np.ndarray, int]:
     """Gain multipliers: 0, 1, a geometric grid to k_max and clusters at the special gains.
 
     Near a break point the roots move like sqrt(|k - k_b|), so each special gain k_b gets
     points k_b (1 +/- delta) with geometric delta from 1e-4 to 0.3; the rest is spread
-    geometrically from 1e-3 of the smallest special gain to k_max, which covers the start
-    (roots ~ k or k^(1/m) off the open-loop poles) and the far branches (~ k^(1/(n - m)))
-    with even relative steps. Returns the gains and the index of k = 1.
+    geometrically from the smaller of 1e-3 of the smallest special gain and ``k_start``
+    (where the roots have just left the open-loop poles, see :func:`_start_gain`) to k_max,
+    which covers the start (roots ~ k or k^(1/m) off the poles) and the far branches
+    (~ k^(1/(n - m))) with even relative steps. Returns the gains and the index of k = 1.
     """
     special = sorted(k for k in special if math.isfinite(k) and k > 0.0)
     k_max = max(K_SPAN, K_PAST * max([1.0, *special]))
-    k_lo = 1e-3 * min([1.0, *special])
+    k_lo = min(1e-3 * min([1.0, *special]), k_start)
     per = max(2, min(6, n_gains // (6 * (len(special) + 1))))
     cluster = _CLUSTER.get(per)
     if cluster is None:
@@ -598,6 +619,33 @@ def _gain_grid(n_gains: int, special: list[float]) -> tuple[np.ndarray, int]:
     keep &= g <= k_max
     g = g[keep]
     return g, int(np.searchsorted(g, 1.0))
+
+
+def _start_gain(num: Poly, den: Poly, poles: np.ndarray, scale: float) -> float:
+    """Gain at which the roots have moved about 1e-3 ``scale`` off the open-loop poles.
+
+    Near a pole p of multiplicity m, D(s) ~ D_m (s - p)^m with D_m = D^(m)(p)/m!, so the
+    roots of D + k N leave it as |s - p| ~ (k |N(p)| / |D_m|)^(1/m).
+    """
+    delta = 1e-3 * scale
+    k_best = math.inf
+    done: list[complex] = []
+    for p in poles:
+        p = complex(p)
+        if any(abs(p - q) <= 1e-9 * scale for q in done):
+            continue
+        done.append(p)
+        m = sum(1 for q in poles if abs(complex(q) - p) <= 1e-6 * scale)
+        deriv = den
+        fact = 1.0
+        for i in range(1, m + 1):
+            deriv = pder(deriv)
+            fact *= i
+        d_m = abs(pval(deriv, p)) / fact
+        n_p = abs(pval(num, p))
+        if n_p > 0.0 and d_m > 0.0:
+            k_best = min(k_best, delta**m * d_m / n_p)
+    return k_best
 
 
 def check_n_gains(n_gains: object) -> int:
@@ -657,15 +705,42 @@ def root_locus(
         )
     brk = breakaway_points(num, den, poles)
     crs = crossings(num, den, poles)
-    gains, i1 = _gain_grid(n_gains, [k for k, _ in brk] + [k for k, _ in crs])
-    numf = np.zeros(n + 1)
-    numf[n + 1 - len(num) :] = num
-    coeffs = np.asarray(den)[None, :] + gains[:, None] * numf[None, :]
-    rts = poly_roots(coeffs)
-    rts[0] = poles
+    scale = max([abs(complex(z)) for z in (*poles, *zeros) if z != 0] or [1.0])
+    gains, i1 = _gain_grid(
+        n_gains, [k for k, _ in brk] + [k for k, _ in crs], _start_gain(num, den, poles, scale)
+    )
+    # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0
+    inv = 1.0 / den[0]
+    d_t = np.array(den[1:]) * inv
+    n_t = np.zeros(n)
+    n_t[n - len(num) :] = np.array(num) * inv
+    rt = roots_t(d_t[:, None] + n_t[:, None] * gains[None, :])
+    rt[:, 0] = poles
     if design_roots is not None and len(design_roots) == n:
-        rts[i1] = design_roots
-    rts = match_branches(rts)
+        rt[:, i1] = design_roots
+    rt = match_t(rt)
+    # one refinement pass where a branch still jumps: geometric points inside the interval
+    jump = (np.abs(rt[:, 1:] - rt[:, :-1]) / (np.abs(rt[:, 1:]) + scale)).max(axis=0)
+    if jump.max() > JUMP_REFINE:
+        extra = np.ceil(jump / JUMP_TARGET) - 1.0
+        budget = n_gains // 2
+        if extra.sum() > budget:
+            extra = np.floor(extra * (budget / extra.sum()))
+        new_k = []
+        for i in np.flatnonzero(extra > 0).tolist():
+            c = int(extra[i])
+            lo, hi = float(gains[i]), float(gains[i + 1])
+            frac = np.arange(1, c + 1) / (c + 1)
+            new_k.append(lo + (hi - lo) * frac if lo == 0.0 else lo * (hi / lo) ** frac)
+        if new_k:
+            k_new = np.concatenate(new_k)
+            rt_new = roots_t(d_t[:, None] + n_t[:, None] * k_new[None, :])
+            gains = np.concatenate([gains, k_new])
+            order = np.argsort(gains, kind="stable")
+            gains = gains[order]
+            rt = match_t(np.concatenate([rt, rt_new], axis=1)[:, order])
+            i1 = int(np.searchsorted(gains, 1.0))
+    rts = np.ascontiguousarray(rt.T)
     return Locus(
         gains=gains,
         roots=rts,

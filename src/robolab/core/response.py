@@ -365,88 +365,75 @@ def simulate(loop: LoopModel, t_final: float, n: int, columns: tuple[str, ...]) 
 # --------------------------------------------------------------------------------------------
 
 
-def _mode_weights(poles: np.ndarray, num: Poly, char: Poly) -> np.ndarray:
-    """|c_i| of the step response sum_i c_i exp(p_i t) of num/char (partial fractions).
-
-    c_i = N(p_i) / (p_i P'(p_i)) with P'(p_i) = lead prod_(j != i) (p_i - p_j); distances
-    are floored at 0.15 |p_i| so a (near-)double pole counts like the t exp(p t) term it is
-    (the floor makes a double pole's estimate exact: 1 - (1 + s t) e^(-s t) settles at
-    s t = 5.83).
-    """
-    lead = char[0]
-    out = np.empty(poles.size)
-    for i, p in enumerate(poles):
-        p = complex(p)
-        den = lead * p
-        for j, q in enumerate(poles):
-            if j != i:
-                dist = abs(p - q)
-                floor = 0.15 * abs(p)
-                den *= (p - q) if dist >= floor else floor
-        out[i] = abs(pval(num, p)) / abs(den) if den != 0 else math.inf
-    return out
-
-
 def choose_t_final(
-    poles: np.ndarray,
+    poles,
     char: Poly,
     responses: list[tuple[Poly, float]],
     n: int,
-) -> tuple[float, float]:
-    """Final time [s] that shows the whole transient, and the oscillation cap used [s].
+) -> tuple[list[float], float]:
+    """Final times [s] that show the whole transient of each response, and the cap [s].
 
     ``responses`` lists (numerator over ``char``, final value) of the step responses to
-    show. Each mode c_i exp(p_i t) with |c_i| above 2 % of the response's scale needs
-    ln(|c_i|/tol)/|Re p_i| to fall inside the band; the grid is 1.5 times the longest (so
-    the settling lands at about 2/3 of the plot). Modes cancelled or nearly cancelled by a
-    zero have a small residue and do not stretch the grid (the CTMS motor's 1.45e6 1/s
-    electrical pole is fast, not slow, but a slow pole next to a zero would be). Unstable
-    loops get the time in which the fastest-growing mode grows about 1e3 times. The grid
-    never has fewer than 12 samples per period of a significant oscillation (the returned
-    cap; inf if none).
+    show. Partial fractions give the step response as final + sum_i c_i exp(p_i t) with
+    c_i = N(p_i) / (p_i P'(p_i)), P'(p_i) = lead prod_(j != i) (p_i - p_j); the distances
+    are floored at 0.15 |p_i| so a (near-)double pole counts like the t exp(p t) term it
+    is (the floor makes a double pole's estimate exact: 1 - (1 + s t) e^(-s t) settles at
+    s t = 5.83). Each mode above 2 % of the response's scale (its final value, or its
+    largest mode when it returns to 0) needs ln(|c_i|/tol)/|Re p_i| to enter the band; the
+    grid is 1.5 times the longest, so the settling lands at about 2/3 of the plot. Modes
+    cancelled or nearly cancelled by a zero have a small residue and do not stretch the
+    grid. Unstable loops get the time in which the fastest-growing mode grows about 1e3
+    times; marginal ones five periods of the undamped oscillation. No grid has fewer than
+    12 samples per period of a significant oscillation (the returned cap; inf if none).
     """
-    sig = -poles.real
-    w = np.abs(poles.imag)
-    t_best = 0.0
-    w_sig = 0.0
+    ps = [complex(p) for p in poles]
+    lead = char[0]
+    dens = []
+    for i, p in enumerate(ps):
+        den = lead * p
+        floor = 0.15 * abs(p)
+        for j, q in enumerate(ps):
+            if j != i:
+                dq = p - q
+                den *= dq if abs(dq) >= floor else floor
+        dens.append(abs(den))
+    grow = max((p.real for p in ps), default=-1.0)
+    w_unst = max((abs(p.imag) for p in ps if p.real >= 0.0), default=0.0)
+    w_sig = w_unst if grow >= 0.0 else 0.0
+    out: list[float] = []
     for num, final in responses:
-        if not num:
-            continue
-        weights = _mode_weights(poles, num, char)
-        # the band is 2 % of the final value; a response that returns to 0 (a PID's
-        # disturbance response) is measured against its largest mode instead
-        if math.isfinite(final) and final != 0.0:
-            scale = abs(final)
-        else:
-            scale = float(weights.max()) if weights.size else 0.0
-        if scale == 0.0 or not math.isfinite(scale):
-            continue
-        tol = SETTLING_BAND * scale
-        for s_i, w_i, c_i in zip(sig, w, weights, strict=True):
-            if c_i <= 1e-9 * scale:
-                continue  # cancelled by a zero
-            w_sig = max(w_sig, float(w_i)) if c_i > tol else w_sig
-            if s_i > 0.0:
-                t_best = max(t_best, math.log(max(c_i / tol, math.e)) / s_i)
-    unstable = sig <= 0.0
-    if unstable.any():
-        grow = float(-sig[unstable].min())
+        t_best = 0.0
+        if num:
+            weights = [
+                abs(pval(num, p)) / d if d else math.inf for p, d in zip(ps, dens, strict=True)
+            ]
+            # the band is 2 % of the final value; a response that returns to 0 (a PID's
+            # disturbance response) is measured against its largest mode instead
+            if math.isfinite(final) and final != 0.0:
+                scale = abs(final)
+            else:
+                scale = max(weights, default=0.0)
+            if scale > 0.0 and math.isfinite(scale):
+                tol = SETTLING_BAND * scale
+                for p, c_i in zip(ps, weights, strict=True):
+                    if c_i <= tol:
+                        continue
+                    w_sig = max(w_sig, abs(p.imag))
+                    if p.real < 0.0:
+                        t_best = max(t_best, math.log(c_i / tol) / -p.real)
         if grow > 0.0:
-            t_grow = math.log(GROWTH_SHOWN) / grow
+            t_final = math.log(GROWTH_SHOWN) / grow
+        elif grow == 0.0:
+            t_final = 5.0 * 2.0 * math.pi / w_unst if w_unst > 0.0 else 0.0
+            t_final = max(t_final, 1.5 * t_best)
         else:
-            # marginal: show a few periods of the undamped oscillation, or the stable part
-            w_m = float(w[unstable].max())
-            t_grow = 5.0 * 2.0 * math.pi / w_m if w_m > 0.0 else 0.0
-        t_final = max(t_grow, 1.5 * t_best) if grow <= 0.0 else t_grow
-        if w[unstable].max() > 0:
-            w_sig = max(w_sig, float(w[unstable].max()))
-    else:
-        t_final = 1.5 * t_best
-    if not (t_final > 0.0 and math.isfinite(t_final)):
-        nz = np.abs(poles[np.abs(poles) > 0.0])
-        t_final = 5.0 / float(nz.min()) if nz.size else 1.0
+            t_final = 1.5 * t_best
+        if not (t_final > 0.0 and math.isfinite(t_final)):
+            nz = [abs(p) for p in ps if p != 0]
+            t_final = 5.0 / min(nz) if nz else 1.0
+        out.append(t_final)
     cap = (n - 1) * 2.0 * math.pi / (SAMPLES_PER_PERIOD * w_sig) if w_sig > 0.0 else math.inf
-    return min(t_final, cap), cap
+    return [min(t, cap) for t in out], cap
 
 
 # --------------------------------------------------------------------------------------------
@@ -522,25 +509,23 @@ def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
 
 def peak_of(t: np.ndarray, y: np.ndarray, dy: np.ndarray, sign: float = 1.0) -> tuple[float, float]:
     """(time, value) of the maximum of sign * y, refined by Hermite interpolation."""
-    s = sign * y
-    i = int(np.argmax(s))
+    i = int(np.argmax(y)) if sign > 0 else int(np.argmin(y))
     best_t, best_v = float(t[i]), float(y[i])
     for j in (i - 1, i):
         if 0 <= j < t.size - 1:
-            h, c = _interval(t, s, sign * dy, j)
+            h, c = _interval(t, y, dy, j)
             for x in _critical(c):
                 v = _cval(c, x)
-                if v > sign * best_v:
-                    best_t, best_v = float(t[j]) + h * x, sign * v
+                if sign * v > sign * best_v:
+                    best_t, best_v = float(t[j]) + h * x, v
     return best_t, best_v
 
 
 def _first_reach(t, y, dy, level: float) -> float:
     """First time y(t) >= level (y rising towards a positive final value); nan if never."""
-    above = np.flatnonzero(y >= level)
-    if above.size == 0:
+    i = int(np.argmax(y >= level))
+    if y[i] < level:
         return math.nan
-    i = int(above[0])
     if i == 0:
         return float(t[0])
     h, c = _interval(t, y, dy, i - 1)
@@ -551,25 +536,24 @@ def _first_reach(t, y, dy, level: float) -> float:
 def settling_of(t, y, dy, final: float, band: float = SETTLING_BAND) -> float:
     """Last time |y/final - 1| >= band, refined between samples; nan if not settled."""
     tol = band * abs(final)
-    dev = np.abs(y - final)
-    outside = np.flatnonzero(dev >= tol)
+    outside = np.abs(y - final) >= tol
     n = t.size
-    if outside.size == 0:
+    i = n - 1 - int(np.argmax(outside[::-1]))
+    if not outside[i]:
         return float(t[0])
-    i = int(outside[-1])
     if i >= n - 1:
         return math.nan
-    ts = float(t[i])
     h, c = _interval(t, y, dy, i)
     level = final + math.copysign(tol, float(y[i]) - final)
     x = _crossing(c, level, last=True)
     ts = float(t[i]) + h * (x if x is not None else 0.0)
     # an excursion hidden between two samples inside the band needs an extremum there
-    flips = np.flatnonzero(np.signbit(dy[i + 1 : -1]) != np.signbit(dy[i + 2 :])) + i + 1
-    for j in flips[::-1]:
-        j = int(j)
+    sb = np.signbit(dy[i + 1 :])
+    flips = np.flatnonzero(sb[:-1] != sb[1:]).tolist()
+    for j in reversed(flips):
+        j += i + 1
         h, c = _interval(t, y, dy, j)
-        for xc in _critical(c)[::-1]:
+        for xc in reversed(_critical(c)):
             v = _cval(c, xc)
             if abs(v - final) >= tol:
                 level = final + math.copysign(tol, v - final)
@@ -590,14 +574,14 @@ def step_metrics(t: np.ndarray, y: np.ndarray, dy: np.ndarray, final: float) -> 
     if not (math.isfinite(final) and final != 0.0):
         return StepMetrics(final, nan, nan, nan, nan, nan, 1.0 - final)
     sgn = 1.0 if final > 0 else -1.0
-    t_os, v_os = peak_of(t, y, dy, sgn)
-    overshoot = max(0.0, (abs(v_os) - abs(final)) / abs(final)) if sgn * v_os > 0 else 0.0
-    # peak of |y| (python-control's Peak / PeakTime): the overshoot peak unless y undershoots
-    if float(np.max(np.abs(y))) > abs(v_os) and float(np.min(sgn * y)) < 0.0:
-        t_pk, v_pk = peak_of(t, y, dy, -sgn)
-    else:
-        t_pk, v_pk = t_os, v_os
-    ys, dys = sgn * y, sgn * dy
+    ys, dys = (y, dy) if sgn > 0 else (-y, -dy)
+    t_os, v_os = peak_of(t, ys, dys)
+    overshoot = max(0.0, (v_os - abs(final)) / abs(final)) if v_os > 0 else 0.0
+    # peak of |y| (python-control's Peak / PeakTime): the overshoot peak unless the response
+    # undershoots further than it overshoots
+    t_pk, v_pk = t_os, v_os
+    if float(ys.min()) < -v_os:
+        t_pk, v_pk = peak_of(t, -ys, -dys)
     t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final))
     t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final))
     return StepMetrics(
