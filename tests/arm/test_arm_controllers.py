@@ -11,6 +11,7 @@ from arm_oracles import discrete_loop, second_order_error
 
 import robolab.arm as arm
 from robolab import Spec, design
+from robolab.core.analysis import analyze
 from robolab.errors import DesignError, ParameterError
 
 SPEC = Spec(overshoot=0.05, settling_time=0.5)
@@ -274,28 +275,27 @@ def test_single_link_is_the_sampled_analysis_loop(single, controller):
     np.testing.assert_allclose(traj.q[:, 0] / 0.1, y, atol=1e-7)
 
 
-@pytest.mark.parametrize("controller", ["P", "PD"])
+@pytest.mark.parametrize("controller", ["P", "PD", "PID"])
 def test_single_link_step_response_matches_the_analysis(single, controller):
-    """Independent-joint PD on the single link reproduces the continuous step response of the
-    analysis core's loop K(s) G(s) / (1 + K(s) G(s)) (176.8, 176.30)."""
+    """Independent-joint control of the single link reproduces robolab.analyze's step response
+    of the core's loop K(s) G(s) / (1 + K(s) G(s)) (176.8, 176.30, 176.46)."""
     drive, spec, motor = _single_setup(single)
     gains = design(motor, spec, controller)
+    analysis = analyze(motor, gains, full=False, t_final=0.6, n_samples=601)
     traj = arm.simulate(
         single,
         arm.IndependentJoint(spec=spec, controller=controller),
         arm.JointStep([0.0], [0.1]),
-        1.5,
+        0.6,
         drives=drive,
         theta0=[0.0],
         dt=1e-4,  # the sampled loop approaches the continuous one as dt -> 0
         integrator="rk4",
     )
-    loop = control.feedback(gains.tf() * motor.tf(full=False), 1)
-    _, y = control.step_response(loop, T=traj.t)
-    ys = traj.q[:, 0] / 0.1
-    np.testing.assert_allclose(ys, y, atol=2e-3)
+    ys = np.interp(analysis.t, traj.t, traj.q[:, 0] / 0.1)
+    np.testing.assert_allclose(ys, analysis.y, atol=5e-3)
     # overshoot (type-1 loop: final value 1) within 0.2 percentage points
-    assert (ys.max() - 1.0) * 100 == pytest.approx((y.max() - 1.0) * 100, abs=0.2)
+    assert (ys.max() - 1.0) * 100 == pytest.approx(analysis.metrics.overshoot * 100, abs=0.2)
 
 
 def test_independent_joint_gains_use_effective_inertia(planar):

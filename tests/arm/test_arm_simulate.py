@@ -188,7 +188,7 @@ def test_design_warnings_reach_the_trajectory(planar):
             lambda r: arm.simulate(r, arm.Cartesian(), arm.JointHold([0.0, 0.0]), 1.0),
             SimulationError,
             "Cartesian control follows a Cartesian reference (CartesianHold, CartesianLine, "
-            "CartesianPath); got JointHold",
+            "CartesianPath, JointToCartesian); got JointHold",
         ),
         (
             lambda r: arm.simulate(r, arm.ComputedTorque(), arm.CartesianHold([0, 0, 1]), 1.0),

@@ -149,3 +149,30 @@ def test_reference_validation_messages(build, message):
     with pytest.raises(ParameterError) as exc:
         build()
     assert str(exc.value) == message
+
+
+def test_joint_to_cartesian_derivatives(panda):
+    """JointToCartesian gives FK(theta_d), J theta_d' and the derivative of that velocity."""
+    plan = arm.JointQuintic(panda.home, panda.home + 0.4, duration=1.0)
+    ref = arm.JointToCartesian(panda, plan)
+    t = np.array([0.2, 0.5, 0.8])
+    s = ref.sample(t)
+    js = plan.sample(t)
+    for i in range(t.size):
+        M = arm.ee_pose(panda, js.q[i])
+        np.testing.assert_allclose(s.p[i], M.translation, atol=1e-12)
+        np.testing.assert_allclose(s.v[i], arm.jacobian(panda, js.q[i]) @ js.qd[i], atol=1e-12)
+    h = 1e-6
+    fd = (ref.sample(t + h).v - ref.sample(t - h).v) / (2 * h)
+    np.testing.assert_allclose(s.a, fd, atol=1e-5)
+    np.testing.assert_allclose(arm.ee_path(panda, plan, t), s.p, atol=1e-12)
+    np.testing.assert_allclose(arm.ee_path(panda, ref, t), s.p)
+
+
+def test_cartesian_control_follows_a_joint_space_plan(panda):
+    """Cartesian control on a joint-interpolated plan keeps the hand on the planned path."""
+    plan = arm.JointQuintic(panda.home, panda.home + 0.4, duration=1.0)
+    traj = arm.simulate(panda, arm.Cartesian(), arm.JointToCartesian(panda, plan), 1.5)
+    assert traj.ok
+    planned = arm.ee_path(panda, plan, traj.t)
+    assert np.linalg.norm(traj.ee_position - planned, axis=1).max() < 1e-3

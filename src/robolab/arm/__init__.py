@@ -43,6 +43,7 @@ from .robots import load_robot as load_robot
 from .simulate import SimState as SimState
 from .simulate import Simulator as Simulator
 from .simulate import Trajectory as Trajectory
+from .simulate import ee_path as ee_path
 from .simulate import simulate as simulate
 from .trajectory import CartesianHold as CartesianHold
 from .trajectory import CartesianLine as CartesianLine
@@ -56,5 +57,6 @@ from .trajectory import JointReference as JointReference
 from .trajectory import JointSamples as JointSamples
 from .trajectory import JointSine as JointSine
 from .trajectory import JointStep as JointStep
+from .trajectory import JointToCartesian as JointToCartesian
 from .trajectory import Pose as Pose
 from .trajectory import quintic_scaling as quintic_scaling

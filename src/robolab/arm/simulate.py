@@ -37,7 +37,7 @@ from .dynamics import Drive, drives_for
 from .robots import Robot
 from .trajectory import CartesianReference, CartesianSamples, JointReference, JointSamples
 
-__all__ = ["SimState", "Simulator", "Trajectory", "simulate"]
+__all__ = ["SimState", "Simulator", "Trajectory", "ee_path", "simulate"]
 
 Controller = IndependentJoint | ComputedTorque | Cartesian
 Reference = JointReference | CartesianReference
@@ -266,7 +266,8 @@ class Simulator:
             if not isinstance(reference, CartesianReference):
                 raise SimulationError(
                     "Cartesian control follows a Cartesian reference (CartesianHold, "
-                    f"CartesianLine, CartesianPath); got {type(reference).__name__}"
+                    "CartesianLine, CartesianPath, JointToCartesian); got "
+                    f"{type(reference).__name__}"
                 )
             return
         if not isinstance(reference, JointReference):
@@ -899,3 +900,21 @@ def simulate(
         runaway_velocity=runaway_velocity,
     )
     return sim.run(duration)
+
+
+def ee_path(robot: Robot, reference: Reference, t: np.ndarray) -> np.ndarray:
+    """Desired end-effector positions [m], shape (n, 3), of ``reference`` at times ``t`` [s].
+
+    For drawing the planned path before (or while) a run: p_d for a Cartesian reference,
+    the forward kinematics of theta_d for a joint-space one.
+    """
+    samples = reference.sample(np.asarray(t, dtype=float))
+    if isinstance(samples, CartesianSamples):
+        return samples.p
+    model = robot.model
+    data = model.createData()
+    out = np.empty((samples.q.shape[0], 3))
+    for i, theta in enumerate(samples.q):
+        pin.forwardKinematics(model, data, robot.to_pinocchio(theta))
+        out[i] = pin.updateFramePlacement(model, data, robot.ee_frame_id).translation
+    return out

@@ -35,6 +35,7 @@ __all__ = [
     "JointSamples",
     "JointSine",
     "JointStep",
+    "JointToCartesian",
     "Pose",
     "quintic_scaling",
 ]
@@ -545,3 +546,52 @@ class CartesianPath(CartesianReference):
             np.hstack([np.where(inside, sp(tc, 1), 0.0), zeros]),
             np.hstack([np.where(inside, sp(tc, 2), 0.0), zeros]),
         )
+
+
+@dataclass(frozen=True)
+class JointToCartesian(CartesianReference):
+    """A joint-space plan (e.g. a JointQuintic) as a Cartesian reference for 176.53.
+
+    x_d = FK(theta_d), x_d' = J(theta_d) theta_d', x_d'' = J theta_d'' + J'(theta_d,
+    theta_d') theta_d': the end effector follows the path the joint-space interpolation
+    gives (curved in Cartesian space), under Cartesian control.
+    """
+
+    robot: object
+    """The robolab.arm.Robot whose forward kinematics maps the plan."""
+    reference: JointReference
+    """The joint-space plan."""
+
+    def __post_init__(self) -> None:
+        from .robots import Robot
+
+        if not isinstance(self.robot, Robot):
+            raise ParameterError("robot must be a robolab.arm.Robot", "robot")
+        if not isinstance(self.reference, JointReference):
+            raise ParameterError("reference must be a joint-space reference", "reference")
+        if self.reference.nv != self.robot.nv:
+            raise ParameterError(
+                f"the reference has {self.reference.nv} joints but {self.robot.name!r} has "
+                f"{self.robot.nv}",
+                "reference",
+            )
+
+    def sample(self, t: np.ndarray) -> CartesianSamples:
+        """Forward kinematics of the joint plan and its first two derivatives."""
+        robot = self.robot
+        s = self.reference.sample(t)
+        n = s.t.size
+        model = robot.model  # type: ignore[attr-defined]
+        data = model.createData()
+        fid = robot.ee_frame_id  # type: ignore[attr-defined]
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        P, R = np.empty((n, 3)), np.empty((n, 3, 3))
+        V, A = np.empty((n, 6)), np.empty((n, 6))
+        for i in range(n):
+            q = robot.to_pinocchio(s.q[i])  # type: ignore[attr-defined]
+            pin.forwardKinematics(model, data, q, s.qd[i], s.qdd[i])
+            M = pin.updateFramePlacement(model, data, fid)
+            P[i], R[i] = M.translation, M.rotation
+            V[i] = pin.getFrameVelocity(model, data, fid, lwa).vector
+            A[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+        return CartesianSamples(s.t, P, R, V, A)
