@@ -108,6 +108,10 @@ def test_user_urdf_path_with_package_meshes_and_zero_effort():
     assert np.all(np.isinf(robot.effort_limit))
     scene = robot.urdf.scene  # meshes resolved offline from the wheel
     assert len(scene.geometry) > 0
+    # and it simulates: unlimited effort, default task axes cut to the position rows
+    traj = arm.simulate(robot, arm.ComputedTorque(), arm.JointQuintic([0, 0], [1, 1], 1.0), 1.2)
+    assert traj.ok and np.abs(traj.errors).max() < 1e-3
+    assert arm.Cartesian().task_axes(robot) == ("x", "y")
 
 
 def _yourdfpy_pose(urdf: yourdfpy.URDF, cfg: np.ndarray, link: str) -> np.ndarray:

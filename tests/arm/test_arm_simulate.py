@@ -266,3 +266,26 @@ def test_computed_torque_command_is_176_50(panda):
     for i in (0, 150):
         a = pin.aba(model, data, traj.q[i], traj.qd[i], traj.tau[i] - B * traj.qd[i])
         np.testing.assert_allclose(traj.qdd[i], a, rtol=1e-9, atol=1e-9)
+
+
+def test_voltage_drive_model_in_the_loop(single):
+    """Under voltage input the applied torque is clip(N K_t (clip(e_m) - K_b N theta')/R) and
+    the acceleration is the forward dynamics of it minus friction, sample by sample."""
+    import pinocchio as pin
+
+    drive = arm.Drive(gear_ratio=50, rotor_inertia=5e-5, viscous_friction=1e-4, voltage_limit=2.0)
+    traj = arm.simulate(
+        single, arm.IndependentJoint(), arm.JointStep([0.0], [1.0]), 0.5, drives=drive
+    )
+    assert traj.command_unit == "V" and np.abs(traj.command).max() > 2.0
+    e = np.clip(traj.command, -2.0, 2.0)
+    expected = drive.torque_per_volt * e - drive.back_emf_damping * traj.qd
+    np.testing.assert_allclose(traj.tau, np.clip(expected, -20.0, 20.0), atol=1e-12)
+    model = pin.Model(single.model)
+    model.armature = np.array([drive.reflected_inertia])
+    data = model.createData()
+    for i in (0, 10, 250):
+        a = pin.aba(
+            model, data, traj.q[i], traj.qd[i], traj.tau[i] - drive.reflected_friction * traj.qd[i]
+        )
+        np.testing.assert_allclose(traj.qdd[i], a, rtol=1e-10)

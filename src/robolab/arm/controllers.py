@@ -577,8 +577,17 @@ class Cartesian:
         object.__setattr__(self, "Kd", _check_gain("Kd", self.Kd, "1/s"))
 
     def task_axes(self, robot: Robot) -> tuple[str, ...]:
-        """The task axes used for ``robot``, in x, y, z, rx, ry, rz order."""
-        axes = self.axes if self.axes is not None else robot.info.task_axes
+        """The task axes used for ``robot``, in x, y, z, rx, ry, rz order.
+
+        Without ``axes``: the robot's default; if that has more rows than the robot has
+        joints (a user URDF with fewer than 6), the first nv position axes.
+        """
+        if self.axes is not None:
+            axes = self.axes
+        else:
+            axes = robot.info.task_axes
+            if len(axes) > robot.nv:
+                axes = ("x", "y", "z")[: min(3, robot.nv)]
         return tuple(TASK_AXES[i] for i in task_indices(axes))
 
     def make(self, robot: Robot, drives: Sequence[Drive], dt: float, theta0: np.ndarray) -> Law:

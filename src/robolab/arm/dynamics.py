@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -40,6 +40,11 @@ __all__ = [
 _BIG = 1e9
 
 
+def _is_inf(x: object) -> bool:
+    """True for +inf given as a number (the "no limit" value of the limits)."""
+    return isinstance(x, float | int) and not isinstance(x, bool) and x == math.inf
+
+
 @dataclass(frozen=True)
 class Drive:
     """A joint's motor and gearbox (Figure 176.2), in SI units at the motor shaft.
@@ -56,7 +61,8 @@ class Drive:
     viscous_friction: float = 1e-5
     """Viscous friction B_m at the motor shaft [N m s/rad]; reflected as N^2 B_m."""
     effort_limit: float | None = None
-    """Joint torque limit [N m] (N for a prismatic joint); None = the URDF's effort limit."""
+    """Joint torque limit [N m] (N for a prismatic joint); None = the URDF's effort limit;
+    inf = none."""
     K_t: float = 0.03
     """Torque constant [N m/A] (voltage input only)."""
     K_b: float = 0.03
@@ -105,17 +111,16 @@ class Drive:
                 high=_BIG,
             ),
         )
-        if self.effort_limit is not None:
-            set_(
-                self,
-                "effort_limit",
-                check_number("effort_limit", self.effort_limit, unit="N m", high=_BIG),
-            )
+        e = self.effort_limit
+        if e is not None and not _is_inf(e):
+            set_(self, "effort_limit", check_number("effort_limit", e, unit="N m", high=_BIG))
+        elif e is not None:
+            set_(self, "effort_limit", math.inf)
         set_(self, "K_t", check_number("K_t", self.K_t, unit="N m/A", high=_BIG))
         set_(self, "K_b", check_number("K_b", self.K_b, unit="V s/rad", high=_BIG))
         set_(self, "R", check_number("R", self.R, unit="Ohm", high=_BIG))
         v = self.voltage_limit
-        if not (isinstance(v, float | int) and not isinstance(v, bool) and v == math.inf):
+        if not _is_inf(v):
             set_(self, "voltage_limit", check_number("voltage_limit", v, unit="V", high=_BIG))
         else:
             set_(self, "voltage_limit", math.inf)
@@ -193,8 +198,6 @@ def drives_for(robot: Robot, drives: Drive | Sequence[Drive] | None = None) -> t
     out = []
     for d, limit in zip(base, robot.effort_limit, strict=True):
         if d.effort_limit is None:
-            from dataclasses import replace
-
             d = replace(d, effort_limit=float(limit))
         out.append(d)
     return tuple(out)

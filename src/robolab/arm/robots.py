@@ -22,7 +22,7 @@ import functools
 import os
 import sys
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -336,14 +336,8 @@ def load_robot(
             )
         info = found[0]
         if ee_frame is not None:
-            info = _replace(info, ee_frame=ee_frame)
+            info = replace(info, ee_frame=ee_frame)
     return Robot._build(info)
-
-
-def _replace(info: RobotInfo, **changes) -> RobotInfo:
-    from dataclasses import replace
-
-    return replace(info, **changes)
 
 
 class Robot:

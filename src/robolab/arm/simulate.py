@@ -436,7 +436,12 @@ class Simulator:
 
     def run(self, duration: float) -> Trajectory:
         """Advance ``duration`` seconds and include the final state: round(duration/dt) + 1
-        samples from the current time (what :func:`simulate` returns)."""
+        samples from the current time (what :func:`simulate` returns).
+
+        The final sample's command is evaluated but not applied; for an open-ended run use
+        :meth:`step` (chunks that join without repeating a sample), and :meth:`reset` before
+        stepping after a ``run``.
+        """
         d = check_number("duration", duration, unit="s", high=_MAX_STEPS * self._dt)
         n = max(1, round(d / self._dt))
         if n + 1 > _MAX_STEPS:
