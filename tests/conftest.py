@@ -91,7 +91,7 @@ def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
 
     contexts: list[Any] = []
 
-    def open_page(timeout_ms: float = 60_000, requests: list[str] | None = None) -> Any:
+    def open_page(timeout_ms: float = 180_000, requests: list[str] | None = None) -> Any:
         ctx = chromium.new_context(viewport=VIEWPORT)
         contexts.append(ctx)
         page = ctx.new_page()

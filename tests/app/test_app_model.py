@@ -153,7 +153,7 @@ def test_step_plot_series_match_the_analysis_and_the_ideal_target() -> None:
     f = compute(values())
     a, spec = f.analysis, f.spec
     assert a is not None and spec is not None and f.step is not None
-    t, y, target, limit, up, down, peak, sett, sat = f.step.data
+    t, sat, y, target, limit, up, down, peak, sett = f.step.data
     assert np.all(np.diff(t) > 0)
     assert len({arr.size for arr in f.step.data}) == 1
     assert t.size <= plots.MAX_PLOT_POINTS + 2
@@ -169,9 +169,9 @@ def test_step_plot_series_match_the_analysis_and_the_ideal_target() -> None:
     (ip,) = np.nonzero(np.isfinite(peak))[0]
     assert t[ip] == pytest.approx(a.metrics.peak_time, abs=2 * (a.t[1] - a.t[0]))
     assert np.count_nonzero(np.isfinite(sett)) == 1
-    assert np.all(np.isnan(sat))
-    lo, hi = f.step.y_range
-    assert lo <= 0.0 and hi >= max(np.nanmax(y), fv * 1.05)
+    np.testing.assert_array_equal(sat, y)  # no saturation simulated: hidden under y
+    finite = [a for a in f.step.data if np.isfinite(a).all()]
+    assert len(finite) == len(f.step.data) - 2  # only the two markers have gaps
 
 
 def test_voltage_plot_scales_with_the_step_and_warns_beyond_v_max() -> None:
@@ -179,7 +179,7 @@ def test_voltage_plot_scales_with_the_step_and_warns_beyond_v_max() -> None:
     f = compute(values(step="2", V_max="5"))
     a = f.analysis
     assert a is not None and f.voltage is not None
-    t, e, vp, vm, _ = f.voltage.data
+    t, _, e, vp, vm = f.voltage.data
     np.testing.assert_allclose(e, 2.0 * np.interp(t, a.voltage.t, a.voltage.e), atol=1e-9)
     assert np.all(vp == 5.0) and np.all(vm == -5.0)
     assert 2.0 * a.voltage.peak > 5.0

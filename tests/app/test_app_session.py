@@ -77,7 +77,7 @@ def test_log_slider_writes_its_value_into_the_text_box_and_recomputes(session: S
     assert session.frames > n
     f = session.last_frame
     assert f is not None and f.motor is not None and f.motor.R == 3.162
-    assert not np.array_equal(step_data(session)[1], before[1])
+    assert not np.array_equal(step_data(session)[2], before[2])
 
 
 def test_typed_value_moves_the_log_slider(session: Session) -> None:
@@ -243,7 +243,7 @@ def test_a_burst_of_slider_events_ends_on_the_final_value(session: Session) -> N
     f = session.last_frame
     assert f is not None and f.spec is not None
     assert f.spec.overshoot == pytest.approx(final / 100.0)
-    limit = step_data(session)[3]
+    limit = step_data(session)[4]
     assert limit[0] == pytest.approx(f.analysis.metrics.final_value * (1 + final / 100.0))
     assert session.internal_errors == []
 

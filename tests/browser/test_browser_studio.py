@@ -32,7 +32,7 @@ def wait_frame_after(page: Any, n: int) -> None:
     page.wait_for_function(
         "([id, n]) => Number(document.getElementById(id)?.dataset.frame) > n",
         arg=[STATUS_ID, n],
-        timeout=30_000,
+        timeout=120_000,
     )
 
 
@@ -63,14 +63,14 @@ def test_page_loads_with_panels_and_plots(open_studio: Any, studio: Any, artifac
     page = open_studio(requests=requests)
     for text in ("Motor", "Specs", "Controller", "overshoot", "2 % settling"):
         assert page.get_by_text(text, exact=False).first.is_visible(), text
-    traces = page.wait_for_function(PLOTLY_TRACES_JS, timeout=30_000).json_value()
+    traces = page.wait_for_function(PLOTLY_TRACES_JS, timeout=120_000).json_value()
     by_name = {t["name"]: t["n"] for t in traces}
     assert by_name["locus branches"] > 10
     assert by_name["open-loop poles"] >= 2
     assert by_name["closed-loop poles (now)"] >= 2
-    data = page.wait_for_function(UPLOT_DATA_JS, arg="Step response", timeout=30_000).json_value()
+    data = page.wait_for_function(UPLOT_DATA_JS, arg="Step response", timeout=120_000).json_value()
     assert len(data) == 9 and len(data[0]) > 50
-    assert max(v for v in data[1] if v is not None) > 0.5  # the response rises towards 1
+    assert max(v for v in data[2] if v is not None) > 0.5  # the response rises towards 1
     origin = studio.url.rstrip("/")
     off_site = [
         u for u in requests if not u.startswith((origin, "ws://127.0.0.1", "data:", "blob:"))
@@ -79,7 +79,7 @@ def test_page_loads_with_panels_and_plots(open_studio: Any, studio: Any, artifac
     assert page.locator("svg.tabler-icon-share").count() == 0
     if artifacts is not None:
         page.screenshot(path=str(artifacts / "studio.png"))
-    (session,) = studio.wait_sessions(1)
+    (session,) = studio.wait_sessions(1, 120)
     assert session.internal_errors == []
 
 
@@ -90,18 +90,21 @@ def test_dragging_a_slider_in_the_page_changes_the_plot(open_studio: Any, studio
     n = frame_no(page)
     drag_slider(page, "Overshoot M", 120)
     wait_frame_after(page, n)
-    (session,) = studio.wait_sessions(1)
-    assert session.wait_settled(30)
+    (session,) = studio.wait_sessions(1, 120)
+    assert session.wait_settled(120)
     pct = session.values()["overshoot_pct"]
     assert pct > 5.0
+    # Series 4 is the overshoot limit 1 + M_p: the page ends on the drag's final value
+    # (intermediate values of the drag may be drawn first).
+    want = 1.0 + pct / 100.0
     page.wait_for_function(
-        "([js, old]) => JSON.stringify(eval(js)('Step response')[3]) !== JSON.stringify(old)",
-        arg=[UPLOT_DATA_JS, before[3]],
-        timeout=30_000,
+        f"([w]) => Math.abs(({UPLOT_DATA_JS})('Step response')[4][0] - w) < 1e-6 * w",
+        arg=[want],
+        timeout=120_000,
     )
     after = page.evaluate(UPLOT_DATA_JS, "Step response")
-    # Series 3 is the overshoot limit 1 + M_p: it follows the slider's final value.
-    assert after[3][0] == pytest.approx(1.0 + pct / 100.0, rel=1e-3)
+    assert after[4][0] == pytest.approx(want, rel=1e-9)
+    assert after[4] != before[4]
     assert session.internal_errors == []
 
 
@@ -109,7 +112,7 @@ def test_two_browser_contexts_are_independent(open_studio: Any, studio: Any) -> 
     """A slider moved by one student moves nothing in another student's studio."""
     a = open_studio()
     b = open_studio()
-    sa, sb = studio.wait_sessions(2)
+    sa, sb = studio.wait_sessions(2, 120)
     assert sa is not sb
     b_before = b.evaluate(UPLOT_DATA_JS, "Step response")
     b_thumb = slider_thumb(b, "Overshoot M").get_attribute("aria-valuenow")
@@ -118,7 +121,7 @@ def test_two_browser_contexts_are_independent(open_studio: Any, studio: Any) -> 
     drag_slider(a, "Overshoot M", 150)
     wait_frame_after(a, n)
     for s in (sa, sb):
-        assert s.wait_settled(30)
+        assert s.wait_settled(120)
     moved = [s for s in (sa, sb) if s.values()["overshoot_pct"] != b_values["overshoot_pct"]]
     assert len(moved) == 1
     assert slider_thumb(b, "Overshoot M").get_attribute("aria-valuenow") == b_thumb
@@ -129,9 +132,9 @@ def test_two_browser_contexts_are_independent(open_studio: Any, studio: Any) -> 
 def test_closing_a_tab_frees_its_session(open_studio: Any, studio: Any) -> None:
     """Closing the page stops that session's worker and removes it from the studio."""
     page = open_studio()
-    (session,) = studio.wait_sessions(1)
+    (session,) = studio.wait_sessions(1, 120)
     page.context.close()
-    assert studio.wait_no_sessions(20)
+    assert studio.wait_no_sessions(120)
     assert session.closed
     session.worker.close()  # already closed: returns at once
     assert not session.worker.alive

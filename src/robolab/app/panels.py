@@ -252,7 +252,8 @@ class Panels:
 
 
 def _empty_plot(series: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
-    return tuple(np.zeros(2) if i == 0 else np.full(2, np.nan) for i in range(len(series)))
+    # Placeholder until the first frame: two samples, no NaN (an auto range needs numbers).
+    return tuple(np.array([0.0, 1.0]) if i == 0 else np.zeros(2) for i in range(len(series)))
 
 
 def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = None) -> Panels:
@@ -271,24 +272,6 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
     status = gui.add_html(status_html("starting", 0, False))
     # Filled by robolab.app.lesson_panel when lessons exist; placed here so it comes first.
     lesson_folder = gui.add_folder("Lesson", expand_by_default=False, visible=False)
-
-    with gui.add_folder("Motor"):
-        message("motor")
-        preset = preset_by_name(str(v["preset"]))
-        inputs["preset"] = gui.add_dropdown(
-            "Preset", tuple(p.name for p in PRESETS), initial_value=preset.name
-        )
-        preset_note = gui.add_markdown(f"<small>{preset.source}</small>")
-        inputs["full"] = gui.add_checkbox(
-            "Full model (with L)",
-            bool(v["full"]),
-            hint="Analyse the third-order model with the armature inductance (corrected "
-            "176.3) instead of the reduced K_m/(s(T_m s+1)) of 176.8. The design always uses "
-            "the reduced model, as the chapter does.",
-        )
-        for name in ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b"):
-            log_field(name, name, _MOTOR_UNITS[name], _MOTOR_EXPS[name], _MOTOR_HINTS[name])
-        motor_readout = gui.add_markdown("")
 
     with gui.add_folder("Specs"):
         message("specs")
@@ -336,6 +319,24 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         log_field("Ki", "K_I", "V/(rad s)", (-2, 6), "Integral gain.")
         gains_readout = gui.add_markdown("")
 
+    with gui.add_folder("Motor"):
+        message("motor")
+        preset = preset_by_name(str(v["preset"]))
+        inputs["preset"] = gui.add_dropdown(
+            "Preset", tuple(p.name for p in PRESETS), initial_value=preset.name
+        )
+        preset_note = gui.add_markdown(f"<small>{preset.source}</small>")
+        inputs["full"] = gui.add_checkbox(
+            "Full model (with L)",
+            bool(v["full"]),
+            hint="Analyse the third-order model with the armature inductance (corrected "
+            "176.3) instead of the reduced K_m/(s(T_m s+1)) of 176.8. The design always uses "
+            "the reduced model, as the chapter does.",
+        )
+        for name in ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b"):
+            log_field(name, name, _MOTOR_UNITS[name], _MOTOR_EXPS[name], _MOTOR_HINTS[name])
+        motor_readout = gui.add_markdown("")
+
     with gui.add_folder("Simulation", expand_by_default=False):
         message("simulation")
         log_field(
@@ -359,15 +360,17 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         message("result")
         result = gui.add_markdown("")
         locus = gui.add_plotly(
-            plots.FigureDict(data=[], layout={}),  # type: ignore[arg-type]
+            plots.FigureDict(  # type: ignore[arg-type]
+                data=[], layout={"margin": {"autoexpand": False}, "showlegend": False}
+            ),
             aspect=0.78,
         )
         step = gui.add_uplot(
             _empty_plot(plots.STEP_SERIES),
             plots.STEP_SERIES,
             title="Step response",
-            scales={"x": viser.uplot.Scale(time=False, auto=True)},
-            bands=(viser.uplot.Band(series=(4, 5), fill="rgba(44,160,44,0.12)"),),
+            scales=plots.SCALES,
+            bands=(viser.uplot.Band(series=(5, 6), fill="rgba(44,160,44,0.12)"),),
             aspect=1.5,
         )
     with panel.add_tab("Voltage & load", viser.Icon.BOLT):
@@ -375,14 +378,14 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
             _empty_plot(plots.VOLTAGE_SERIES),
             plots.VOLTAGE_SERIES,
             title="Motor command e_m(t) (176.11)",
-            scales={"x": viser.uplot.Scale(time=False, auto=True)},
+            scales=plots.SCALES,
             aspect=1.5,
         )
         disturbance = gui.add_uplot(
             _empty_plot(plots.DISTURBANCE_SERIES),
             plots.DISTURBANCE_SERIES,
-            title="Unit step load disturbance",
-            scales={"x": viser.uplot.Scale(time=False, auto=True)},
+            title="Step load torque of 1 N m at the motor shaft",
+            scales=plots.SCALES,
             aspect=1.5,
         )
     gui.main_panel.dock_left()

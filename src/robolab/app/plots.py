@@ -5,7 +5,7 @@ control results, it only arranges what ``analyze()`` (and the saturation simulat
   current closed-loop poles, desired poles, the region meeting the specs shaded) with axis
   ranges chosen around the spec, so stiff electrical poles do not squash the plot.
 - :func:`step_plot`, :func:`voltage_plot`, :func:`disturbance_plot`: uPlot series
-  (``time=False`` x scale, sorted x, explicit y range because NaN gaps blank an auto range).
+  (``time=False`` x scale, sorted x; see :data:`SCALES` for why there are no NaN gaps).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ __all__ = [
     "DISTURBANCE_SERIES",
     "MAX_LOCUS_POINTS",
     "MAX_PLOT_POINTS",
+    "SCALES",
     "STEP_SERIES",
     "VOLTAGE_SERIES",
     "FigureDict",
@@ -82,21 +83,24 @@ def _json_safe(obj: Any) -> Any:
     return obj
 
 
+SCALES: dict[str, vu.Scale] = {
+    "x": vu.Scale(time=False, auto=True),
+    "y": vu.Scale(auto=True),
+}
+"""uPlot scales of every chart: numeric (not time) x axis, both axes auto-ranged.
+
+Set once at creation: in viser 1.1.1 re-sending ``scales`` with new data leaves the chart
+stuck on old data, so ranges come from the data itself. NaN samples would blank an auto
+range; series that need gaps (the markers) are excluded from it with ``auto=False``.
+"""
+
+
 @dataclass(frozen=True)
 class PlotData:
-    """Data for one uPlot chart: the arrays and the y range to pin."""
+    """Data for one uPlot chart."""
 
     data: tuple[np.ndarray, ...]
     """x array followed by one array per series, all float64 and the same length."""
-    y_range: tuple[float, float]
-    """Explicit y-axis range [unit of the plot]."""
-
-    def scales(self) -> dict[str, vu.Scale]:
-        """uPlot scales: numeric x axis (not time), pinned y range."""
-        return {
-            "x": vu.Scale(time=False, auto=True),
-            "y": vu.Scale(auto=False, range=(float(self.y_range[0]), float(self.y_range[1]))),
-        }
 
 
 @dataclass(frozen=True)
@@ -246,7 +250,9 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
             x=x,
             y=y,
             mode="markers",
-            marker=dict(symbol="x-thin", size=12, line=dict(width=2.5, color="black")),
+            marker=dict(
+                symbol="x-thin", size=12, color="black", line=dict(width=2.5, color="black")
+            ),
             name="open-loop poles",
             text=[_fmt_s(p) for p in ol_p],
             hovertemplate="pole %{text}<extra></extra>",
@@ -259,7 +265,9 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
             x=x,
             y=y,
             mode="markers",
-            marker=dict(symbol="circle-open", size=11, line=dict(width=2, color="black")),
+            marker=dict(
+                symbol="circle-open", size=11, color="black", line=dict(width=2, color="black")
+            ),
             name="zeros",
             text=[_fmt_s(z) for z in ol_z],
             hovertemplate="zero %{text}<extra></extra>",
@@ -273,7 +281,9 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
             x=x,
             y=y,
             mode="markers",
-            marker=dict(symbol="diamond-open", size=14, line=dict(width=2, color=C_SPEC)),
+            marker=dict(
+                symbol="diamond-open", size=14, color=C_SPEC, line=dict(width=2, color=C_SPEC)
+            ),
             name="desired poles",
             text=[_fmt_s(p) for p in desired],
             hovertemplate="desired %{text}<extra></extra>",
@@ -313,7 +323,9 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
         )
     layout: dict[str, Any] = dict(
         title=dict(text="Root locus (loop gain × k, k = 1 now)", font=dict(size=14)),
-        margin=dict(l=50, r=10, t=36, b=40),
+        # Fixed margins: plotly's auto-margin schedules an extra asynchronous redraw that
+        # races the next figure update (seen as a client error under fast updates).
+        margin=dict(l=55, r=10, t=36, b=100, autoexpand=False),
         xaxis=dict(
             title=dict(text="Re s  [1/s]"),
             range=[x0, x1],
@@ -327,7 +339,7 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
             zerolinecolor="#999",
         ),
         showlegend=True,
-        legend=dict(orientation="h", y=-0.18, x=0.0, font=dict(size=10)),
+        legend=dict(orientation="h", y=-0.2, x=0.0, yanchor="top", font=dict(size=10)),
         annotations=annotations,
         plot_bgcolor="white",
         paper_bgcolor="white",
@@ -339,39 +351,44 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
 
 STEP_SERIES: tuple[vu.Series, ...] = (
     vu.Series(label="t [s]"),
+    # Drawn first, so the response hides it when no saturation is simulated (then it holds a
+    # copy of the response: a NaN-filled series would blank uPlot's auto y range).
+    vu.Series(label="clipped amplifier", stroke=C_SAT, width=2),
     vu.Series(label="response θ/θ_d", stroke=C_RESPONSE, width=2),
     vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=C_TARGET, width=1.5, dash=[6, 4]),
     vu.Series(label="overshoot limit", stroke=C_LIMIT, width=1, dash=[3, 3]),
     vu.Series(label="+2 %", stroke=C_SPEC, width=1),
     vu.Series(label="-2 %", stroke=C_SPEC, width=1),
+    # Markers: NaN except at one sample, so they are left out of the auto range (auto=False).
     vu.Series(
         label="peak",
         stroke=C_LIMIT,
         width=0,
+        auto=False,
         points=vu.Series_Points(show=True, size=9, fill=C_LIMIT, stroke=C_LIMIT),
     ),
     vu.Series(
         label="settled",
         stroke=C_SPEC,
         width=0,
+        auto=False,
         points=vu.Series_Points(show=True, size=9, fill=C_SPEC, stroke=C_SPEC),
     ),
-    vu.Series(label="saturated amplifier", stroke=C_SAT, width=2),
 )
 """uPlot series of the step-response chart, in the order of :func:`step_plot`'s arrays."""
 
 VOLTAGE_SERIES: tuple[vu.Series, ...] = (
     vu.Series(label="t [s]"),
+    vu.Series(label="clipped e_m [V]", stroke=C_SAT, width=2),
     vu.Series(label="e_m(t) [V]", stroke=C_RESPONSE, width=2),
     vu.Series(label="+V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
     vu.Series(label="-V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
-    vu.Series(label="clipped e_m [V]", stroke=C_SAT, width=2),
 )
 """uPlot series of the motor-voltage chart."""
 
 DISTURBANCE_SERIES: tuple[vu.Series, ...] = (
     vu.Series(label="t [s]"),
-    vu.Series(label="θ per unit load", stroke=C_RESPONSE, width=2),
+    vu.Series(label="θ [rad] per N m", stroke=C_RESPONSE, width=2),
     vu.Series(label="steady state", stroke=C_TARGET, width=1, dash=[4, 4]),
 )
 """uPlot series of the load-disturbance chart."""
@@ -382,16 +399,6 @@ def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     idx = _thin(t.size, MAX_PLOT_POINTS)
     extra = [i for i in keep if 0 <= i < t.size]
     return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
-
-
-def _range(*arrays: np.ndarray, pad: float = 0.08, floor: float = 1e-12) -> tuple[float, float]:
-    vals = np.concatenate([np.asarray(a, dtype=float).ravel() for a in arrays])
-    vals = vals[np.isfinite(vals)]
-    if vals.size == 0:
-        return (-1.0, 1.0)
-    lo, hi = float(vals.min()), float(vals.max())
-    span = max(hi - lo, floor, 1e-9 * max(abs(lo), abs(hi)))
-    return (lo - pad * span, hi + pad * span)
 
 
 def _nearest(t: np.ndarray, x: float) -> int:
@@ -414,21 +421,22 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
     if spec is not None:
         target = ideal_step(spec.zeta, spec.wn, ts)
         limit = np.full(n, fv * (1.0 + spec.overshoot))
-    else:
-        target = np.full(n, np.nan)
-        limit = np.full(n, np.nan)
+    else:  # no valid spec: draw the references on the final value (no NaN, see above)
+        target = np.full(n, fv)
+        limit = np.full(n, fv)
     peak = np.full(n, np.nan)
     sett = np.full(n, np.nan)
     if i_peak >= 0:
         peak[np.searchsorted(ts, t[i_peak])] = y[i_peak]
     if i_set >= 0:
         sett[np.searchsorted(ts, t[i_set])] = y[i_set]
-    sat = np.full(n, np.nan)
-    if saturated is not None:
-        sat = np.interp(ts, saturated.t, saturated.theta, right=np.nan)
     ys = y[idx]
+    sat = ys.copy()
+    if saturated is not None:
+        sat = np.interp(ts, saturated.t, saturated.theta)
     data = (
         ts,
+        sat,
         ys,
         target,
         limit,
@@ -436,10 +444,8 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
         np.full(n, fv * 0.98),
         peak,
         sett,
-        sat,
     )
-    lo, hi = _range(ys, target, limit, sat, np.array([0.0]))
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))
 
 
 def voltage_plot(
@@ -451,12 +457,11 @@ def voltage_plot(
     idx = _pick(t, (int(np.argmax(np.abs(e))) if e.size else 0,))
     ts = t[idx]
     n = ts.size
-    sat = np.full(n, np.nan)
+    sat = e[idx].copy()
     if saturated is not None:
-        sat = np.interp(ts, saturated.t, saturated.e_m, right=np.nan)
-    data = (ts, e[idx], np.full(n, v_max), np.full(n, -v_max), sat)
-    lo, hi = _range(e[idx], sat, np.array([v_max, -v_max]))
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))
+        sat = np.interp(ts, saturated.t, saturated.e_m)
+    data = (ts, sat, e[idx], np.full(n, v_max), np.full(n, -v_max))
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))
 
 
 def disturbance_plot(analysis: Analysis) -> PlotData:
@@ -467,6 +472,5 @@ def disturbance_plot(analysis: Analysis) -> PlotData:
     idx = _pick(t, (int(np.argmax(np.abs(y))) if y.size else 0,))
     ts = t[idx]
     ss = np.full(ts.size, d.steady_state_error)
-    lo, hi = _range(y[idx], ss, np.array([0.0]))
     data = (ts, y[idx], ss)
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data), (lo, hi))
+    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))

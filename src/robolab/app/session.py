@@ -374,7 +374,6 @@ class Session:
             ):
                 if pd is not None:
                     handle.data = pd.data
-                    handle.scales = pd.scales()
             if frame.link_angle is not None:
                 t, angle = frame.link_angle
                 rate = playback_rate(float(t[-1]))
