@@ -258,3 +258,29 @@ def test_compute_never_raises_on_any_text(
     assert isinstance(f.errors, dict)
     if f.errors:
         assert all(isinstance(m, str) and m for m in f.errors.values())
+
+
+def test_saturation_option_draws_the_clipped_simulation() -> None:
+    """With saturation on, the orange series is simulate_saturated's angle per unit step."""
+    from robolab.core.saturation import simulate_saturated
+
+    f = compute(values(saturation=True, step="2", V_max="6"))
+    assert f.ok and f.step is not None and f.voltage is not None and f.gains is not None
+    sim = simulate_saturated(
+        motor_of(DEFAULTS), f.gains, v_max=6.0, step=2.0, n_samples=500, full=True
+    )
+    t, sat = f.step.data[0], f.step.data[1]
+    np.testing.assert_allclose(sat, np.interp(t, sim.t, sim.theta) / 2.0, atol=1e-12)
+    assert t[-1] == pytest.approx(max(sim.t[-1], f.analysis.t[-1]))
+    tv, clipped = f.voltage.data[0], f.voltage.data[1]
+    assert np.all(np.abs(clipped) <= 6.0 + 1e-9)
+    np.testing.assert_allclose(clipped, np.interp(tv, sim.t, sim.e_m), atol=1e-12)
+    assert "with saturation:" in f.result_md
+
+
+def test_anti_windup_changes_the_saturated_pid_response() -> None:
+    """For a saturating PID, clamping the integrator gives a different clipped response."""
+    wound = compute(values(controller="PID", saturation=True, V_max="12"))
+    clamped = compute(values(controller="PID", saturation=True, V_max="12", anti_windup=True))
+    assert wound.step is not None and clamped.step is not None
+    assert np.nanmax(clamped.step.data[1]) < np.nanmax(wound.step.data[1])

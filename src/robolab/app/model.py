@@ -131,6 +131,7 @@ DEFAULTS: dict[str, Any] = {
     "V_max": "12",
     "step": "1",
     "saturation": False,
+    "anti_windup": False,
 }
 """Initial panel values of a new session (the first preset, PD from specs)."""
 
@@ -314,24 +315,32 @@ def _design(inputs: Mapping[str, Any], motor: Motor, spec: Spec, controller: str
     return design(motor, spec, controller)
 
 
-def _saturation(
-    motor: Motor, gains: Gains, a: Analysis, v_max: float, step: float, full: bool
-) -> plots.Saturated:
-    """Clipped-amplifier simulation (robolab.core.saturation), scaled per unit of step."""
-    from ..core import saturation
+SATURATION_SAMPLES = 500
+"""Samples of the clipped-amplifier simulation (its cost grows with them: ~50 ms for a PID)."""
 
-    sim = saturation.simulate_saturated(
-        motor if full else motor.plant(),
+
+def _saturation(
+    motor: Motor, gains: Gains, v_max: float, step: float, full: bool, anti_windup: bool
+) -> tuple[plots.Saturated, tuple[str, ...]]:
+    """Clipped-amplifier simulation (:func:`robolab.core.saturation.simulate_saturated`) on
+    its own time grid (a clipped motor may need longer), angle per unit of step."""
+    from ..core.saturation import simulate_saturated
+
+    sim = simulate_saturated(
+        motor,
         gains,
         v_max=v_max,
         step=step,
-        t=np.asarray(a.t, dtype=float),
+        n_samples=SATURATION_SAMPLES,
+        anti_windup=anti_windup,
+        full=full,
     )
-    return plots.Saturated(
+    out = plots.Saturated(
         t=np.asarray(sim.t, dtype=float),
         theta=np.asarray(sim.theta, dtype=float) / step,
         e_m=np.asarray(sim.e_m, dtype=float),
     )
+    return out, tuple(sim.warnings)
 
 
 def compute(inputs: Mapping[str, Any]) -> Frame:
@@ -461,13 +470,15 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
         if a.voltage.impulse != 0.0:
             warnings.append(
                 f"the derivative term puts an impulse of {step * a.voltage.impulse:.4g} V s into "
-                "e_m at t = 0 (not drawn); no amplifier delivers it"
+                "e_m at t = 0 (not drawn); no amplifier delivers it (simulate saturation to see "
+                "what a real one does)"
             )
         if bool(inputs.get("saturation", False)):
             try:
-                saturated = _saturation(motor, gains, a, v_max, step, full)
-            except ImportError:
-                errors["simulation"] = "the saturation simulation is not available in this build"
+                saturated, sat_warnings = _saturation(
+                    motor, gains, v_max, step, full, bool(inputs.get("anti_windup", False))
+                )
+                warnings += [f"with saturation: {w}" for w in sat_warnings]
             except RobolabError as exc:
                 errors["simulation"] = str(exc)
             except _NUMERIC_FAILURES as exc:

@@ -220,7 +220,7 @@ class Panels:
     """LogFields by input name (motor constants, settling_time, Kp, Kd, Ki, V_max, step)."""
     inputs: dict[str, Any]
     """Other inputs by name: preset, full, overshoot_pct, controller, gain_mode, d_ratio,
-    p_match, saturation."""
+    p_match, saturation, anti_windup."""
     motor_readout: viser.GuiMarkdownHandle
     """J, T_m, K_m, poles, dominant-pole ratio."""
     preset_note: viser.GuiMarkdownHandle
@@ -348,6 +348,12 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
             bool(v["saturation"]),
             hint="Clip e_m to ±V_max (and let a PID integrator wind up); the chapter ignores "
             "saturation.",
+        )
+        inputs["anti_windup"] = gui.add_checkbox(
+            "Anti-windup (PID)",
+            bool(v.get("anti_windup", False)),
+            hint="Hold the integrator while the amplifier is saturated and the error pushes "
+            "further into the limit (clamping).",
         )
 
     with gui.add_folder("3D arm"):

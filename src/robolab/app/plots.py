@@ -401,6 +401,12 @@ def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
 
 
+def _stretch(t: np.ndarray, y: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """Resample ``y(t)`` on an even grid to ``t_end``, holding its last value past t[-1]."""
+    grid = np.linspace(0.0, t_end, max(t.size, MAX_PLOT_POINTS))
+    return grid, np.interp(grid, t, y)
+
+
 def _nearest(t: np.ndarray, x: float) -> int:
     if not math.isfinite(x):
         return -1
@@ -411,6 +417,10 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
     """Step response with the ideal target, overshoot limit, 2 % band and markers."""
     t = np.asarray(analysis.t, dtype=float)
     y = np.asarray(analysis.y, dtype=float)
+    if saturated is not None and saturated.t[-1] > t[-1]:
+        # A clipped motor may take longer: show both on the longer grid (the linear loop
+        # has settled at the end of its own grid, so it is held at its last value).
+        t, y = _stretch(t, y, float(saturated.t[-1]))
     m = analysis.metrics
     fv = m.final_value if math.isfinite(m.final_value) else 1.0
     i_peak = _nearest(t, m.peak_time)
@@ -454,6 +464,8 @@ def voltage_plot(
     """Motor command e_m(t) for a step of ``step`` rad (176.11) against +/- ``v_max``."""
     t = np.asarray(analysis.voltage.t, dtype=float)
     e = step * np.asarray(analysis.voltage.e, dtype=float)
+    if saturated is not None and saturated.t[-1] > t[-1]:
+        t, e = _stretch(t, e, float(saturated.t[-1]))
     idx = _pick(t, (int(np.argmax(np.abs(e))) if e.size else 0,))
     ts = t[idx]
     n = ts.size

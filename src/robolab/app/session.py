@@ -46,6 +46,7 @@ _PLAIN_INPUTS = (
     "d_ratio",
     "p_match",
     "saturation",
+    "anti_windup",
 )
 
 
