@@ -232,3 +232,21 @@ def test_planar_2r_stretched_out_is_singular(planar):
     assert abs(np.linalg.det(J)) < 1e-12
     p = arm.ee_pose(planar, np.array([0.0, 0.0])).translation
     np.testing.assert_allclose(p, [0.9, 0.12, 0.6], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["single_link", "planar_2r"])
+def test_own_assets_draw_with_viser_urdf(name):
+    """ViserUrdf builds the own assets (one mesh per visual) and poses them by display_cfg."""
+    viser = pytest.importorskip("viser")
+    from viser.extras import ViserUrdf
+
+    robot = arm.load_robot(name)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        view = ViserUrdf(server, robot.urdf, root_node_name=f"/{name}")
+        assert tuple(view.get_actuated_joint_names()) == robot.display_joint_names
+        view.update_cfg(robot.display_cfg(robot.home))
+        visuals = sum(len(link.visuals) for link in robot.urdf.robot.links)
+        assert len(view._meshes) == visuals
+    finally:
+        server.stop()

@@ -289,3 +289,47 @@ def test_voltage_drive_model_in_the_loop(single):
             model, data, traj.q[i], traj.qd[i], traj.tau[i] - drive.reflected_friction * traj.qd[i]
         )
         np.testing.assert_allclose(traj.qdd[i], a, rtol=1e-10)
+
+
+def test_state_flags_near_singular(planar):
+    """SimState.near_singular turns on when the manipulability drops below the warning level."""
+    theta0 = np.array([0.0, 0.8])
+    sim = arm.Simulator(
+        planar,
+        arm.Cartesian(spec=Spec(0.05, 1.0), inverse="dls"),
+        arm.CartesianHold(np.array([0.95, 0.12, 0.6])),
+        theta0=theta0,
+    )
+    assert not sim.state.near_singular  # no step yet
+    sim.step(10)
+    assert not sim.state.near_singular
+    sim.step(2000)
+    s = sim.state
+    assert s.manipulability < 0.02 and s.near_singular
+
+
+def test_hand_set_independent_joint_gains(single):
+    """IndependentJoint(gains=...) uses the given gains instead of designing them."""
+    from robolab import Gains
+
+    g = Gains(Kp=2.0, Kd=0.1)
+    traj = arm.simulate(
+        single, arm.IndependentJoint(gains=g), arm.JointStep([0.0], [0.1]), 0.01, theta0=[0.0]
+    )
+    drive = arm.drives_for(single)[0]
+    # first command: K_p N e + K_D N (e - e_prev)/dt with e_prev = 0 (the step's kick)
+    kick = drive.gear_ratio * (2.0 * 0.1 + 0.1 * 0.1 / 1e-3)
+    assert traj.command[0, 0] == pytest.approx(kick)
+    assert not any("zero" in w for w in traj.warnings)  # no design, so no design warnings
+
+
+def test_bench_arm_reports(capsys):
+    """The benchmark prints the simulation and its same-run baseline, and returns 0 or 1."""
+    from robolab.tools import bench_arm
+
+    rc = bench_arm.run(1)
+    out = capsys.readouterr().out
+    assert rc in (0, 1)
+    assert "baseline   pinocchio aba + rnea + crba" in out
+    assert "simulate   robolab.arm.simulate" in out
+    assert ("PASS" in out) == (rc == 0)
