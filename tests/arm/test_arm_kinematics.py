@@ -166,3 +166,15 @@ def test_kinematics_thread_safe_on_a_shared_robot(panda):
         threaded = list(pool.map(lambda th: arm.jacobian(panda, th), thetas * 4))
     for i, J in enumerate(threaded):
         np.testing.assert_array_equal(J, serial[i % 64])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.floats(-3, 3), min_size=3, max_size=3),
+    st.lists(st.floats(-3, 3), min_size=3, max_size=3),
+)
+def test_orientation_error_is_the_chapter_sum(a, b):
+    """orientation_error equals 1/2 (n x n_d + s x s_d + a x a_d) column by column."""
+    R, R_d = pin.exp3(np.array(a)), pin.exp3(np.array(b))
+    direct = 0.5 * sum(np.cross(R[:, i], R_d[:, i]) for i in range(3))
+    np.testing.assert_allclose(arm.orientation_error(R, R_d), direct, atol=1e-12)

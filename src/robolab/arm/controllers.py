@@ -20,6 +20,7 @@ per simulated second, so laws avoid per-step allocation and dataclass constructi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
@@ -256,6 +257,7 @@ class _CartesianLaw(Law):
         self._e6 = np.zeros(6)
         self._de6 = np.zeros(6)
         self._I = np.eye(robot.nv)
+        self._diag = np.diag_indices(rows.size)
         self.errors: list[np.ndarray] = []
         self.manip: list[float] = []
         self.first_warning: tuple[float, float] | None = None
@@ -280,23 +282,28 @@ class _CartesianLaw(Law):
         jdv = pin.getFrameClassicalAcceleration(m, d, fid, _LWA).vector  # J' theta'
         i = k + 1
         e6, de6 = self._e6, self._de6
-        R = oMf.rotation
-        e6[:3] = self._p[i] - oMf.translation  # e_p = p_d - p (errata)
-        # e_o = 1/2 (n x n_d + s x s_d + a x a_d) (section 176.6)
-        e6[3:] = 0.5 * np.cross(R.T, self._R[i].T).sum(axis=0)
+        np.subtract(self._p[i], oMf.translation, out=e6[:3])  # e_p = p_d - p (errata)
+        # e_o = 1/2 (n x n_d + s x s_d + a x a_d) (section 176.6) = 1/2 vee(R_d R^T - R R_d^T)
+        S = self._R[i] @ oMf.rotation.T
+        e6[3] = 0.5 * (S[2, 1] - S[1, 2])
+        e6[4] = 0.5 * (S[0, 2] - S[2, 0])
+        e6[5] = 0.5 * (S[1, 0] - S[0, 1])
         np.subtract(self._vd[i], xdot, out=de6)
         e = e6[rows]
         if self._printed:
             # The chapter's printed slip: the joint vector theta in place of the position p.
             e[: self._npos] = self._p[i][rows[: self._npos]] - q[: self._npos]
-        self.errors.append(e.copy())
+        self.errors.append(e)
         b = self._ad[i][rows] + self._Kd * de6[rows] + self._Kp * e - jdv[rows]  # 176.53
-        w = float(np.prod(np.linalg.svd(J, compute_uv=False)))  # sqrt(det(J J^T))
+        JJt = J @ J.T
+        # manipulability sqrt(det(J J^T)) (the per-step readout; robolab.arm.manipulability
+        # uses the singular values, which stay accurate right at a singularity)
+        w = math.sqrt(max(np.linalg.det(JJt), 0.0))
         self.manip.append(w)
         inv = self._inverse
+        Jsharp = None
         if inv == "inverse":
             acc = np.linalg.solve(J, b)
-            Jsharp = None
         elif inv == "pinv":
             Jsharp = np.linalg.pinv(J)
             acc = Jsharp @ b
@@ -305,11 +312,13 @@ class _CartesianLaw(Law):
             if inv == "sr":
                 thr = self._sr_thr
                 k_d = self._lam2 * (1.0 - w / thr) ** 2 if w < thr else 0.0
-            JJt = J @ J.T
             if k_d:
-                JJt[np.diag_indices_from(JJt)] += k_d
-            Jsharp = J.T @ np.linalg.inv(JJt)
-            acc = Jsharp @ b
+                JJt[self._diag] += k_d
+            if self._null:
+                Jsharp = J.T @ np.linalg.inv(JJt)
+                acc = Jsharp @ b
+            else:
+                acc = J.T @ np.linalg.solve(JJt, b)
         if self._null and Jsharp is not None:
             # Redundant arm: damp the self-motion in the null space of J.
             acc -= self._null * ((self._I - Jsharp @ J) @ v)

@@ -117,7 +117,9 @@ def orientation_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:
     """
     R = np.asarray(R, dtype=float)
     R_d = np.asarray(R_d, dtype=float)
-    return 0.5 * np.cross(R.T, R_d.T).sum(axis=0)
+    # sum_i r_i x d_i = vee(R_d R^T - R R_d^T), since a x b = vee(b a^T - a b^T)
+    S = R_d @ R.T
+    return 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
 
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
