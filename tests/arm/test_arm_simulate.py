@@ -333,3 +333,24 @@ def test_bench_arm_reports(capsys):
     assert "baseline   pinocchio aba + rnea + crba" in out
     assert "simulate   robolab.arm.simulate" in out
     assert ("PASS" in out) == (rc == 0)
+
+
+def test_exactly_singular_jacobian_stops_with_a_message(planar):
+    """inverse='inverse' started exactly at the stretched-out pose stops with a message."""
+    ctrl = arm.Cartesian(inverse="inverse")
+    traj = arm.simulate(planar, ctrl, arm.CartesianHold([0.8, 0.12, 0.7]), 0.5, theta0=[0.0, 0.0])
+    assert not traj.ok and len(traj) == 0
+    assert str(traj.failure) == (
+        "simulation stopped at t = 0.000 s: a linear solve failed (Singular matrix): the task "
+        "Jacobian is singular here, so the plain inverse has no solution; use inverse='dls' or "
+        "'sr' near singular configurations"
+    )
+    # the damped inverse starts from there without trouble
+    ok = arm.simulate(
+        planar,
+        arm.Cartesian(inverse="dls"),
+        arm.CartesianHold([0.8, 0.12, 0.7]),
+        0.5,
+        theta0=[0.0, 0.0],
+    )
+    assert ok.ok

@@ -464,10 +464,25 @@ class Simulator:
             law.reset()
         # One record row per sample: [theta, theta', (loop terms), theta'', command, 1].
         rec = np.empty((n, 8 * nv + 1))
-        if self._integrator == "euler":
-            done, msg = self._run_euler(n, rec, integrate_last)
-        else:
-            done, msg = self._run_rk4(n, rec, integrate_last)
+        rec[:, -1] = 0.0  # a finished row carries the buffer's constant 1 there
+        try:
+            if self._integrator == "euler":
+                done, msg = self._run_euler(n, rec, integrate_last)
+            else:
+                done, msg = self._run_rk4(n, rec, integrate_last)
+        except np.linalg.LinAlgError as exc:
+            # e.g. inverse="inverse" exactly at a singular configuration: stop with a message
+            # like a divergence, never an exception out of the studio's worker.
+            written = rec[:, -1] == 1.0
+            done = n if written.all() else int(np.argmin(written))
+            msg = (
+                f"simulation stopped at t = {(k0 + done) * dt:.3f} s: a linear solve failed "
+                f"({exc}): the task Jacobian is singular here, so the plain inverse has no "
+                "solution; use inverse='dls' or 'sr' near singular configurations"
+            )
+            if done:
+                self._x[:] = rec[done - 1, : 2 * nv]
+                self._sync_pq()
         # Trim any non-finite / runaway rows recorded between two checks.
         X = rec[:done, : 2 * nv]
         good = np.all(np.isfinite(X), axis=1) & np.all(np.abs(X[:, nv:]) <= self._runaway, axis=1)
@@ -488,7 +503,7 @@ class Simulator:
         q, qd = X[:, :nv], X[:, nv:]
         T = self._applied_torque(U, qd)
         if is_cart:
-            errors = np.array(law.errors[:done]).reshape(done, -1)
+            errors = np.array(law.errors[:done], dtype=float).reshape(done, len(law.labels))
             manip = np.array(law.manip[:done], dtype=float)
             q_des = qd_des = None
             p_des, R_des = samples.p[1 : done + 1], samples.R[1 : done + 1]
@@ -853,6 +868,7 @@ class Simulator:
             rec[i, : 2 * nv] = x
             rec[i, 6 * nv : 7 * nv] = a1
             rec[i, 7 * nv : 8 * nv] = u
+            rec[i, -1] = 1.0
             if i == last and not integrate_last:
                 break
             v2 = v0 + 0.5 * dt * a1
