@@ -493,9 +493,9 @@ def compute(inputs: Mapping[str, Any]) -> Frame:
         link = None
         if a.stable:
             step_pd = plots.step_plot(a, spec, saturated)
-            voltage_pd = plots.voltage_plot(
-                a, step if math.isfinite(step) else 1.0, v_max, saturated
-            )
+            # An invalid V_max (or step) is reported in its panel; keep the last voltage plot.
+            if math.isfinite(v_max) and math.isfinite(step):
+                voltage_pd = plots.voltage_plot(a, step, v_max, saturated)
             dist_pd = plots.disturbance_plot(a)
             s = step if math.isfinite(step) else 1.0
             theta = saturated.theta if saturated is not None else np.asarray(a.y, dtype=float)

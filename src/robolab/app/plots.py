@@ -401,6 +401,16 @@ def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
 
 
+def _checked(data: tuple[np.ndarray, ...], gaps: tuple[int, ...] = ()) -> PlotData:
+    """PlotData of ``data``; ValueError if a series outside ``gaps`` has a non-finite sample
+    (it would blank the chart's auto range; the studio then keeps the last good plot)."""
+    arrays = tuple(np.asarray(a, dtype=np.float64) for a in data)
+    for i, a in enumerate(arrays):
+        if i not in gaps and not np.isfinite(a).all():
+            raise ValueError("the response has non-finite samples (values too extreme to draw)")
+    return PlotData(arrays)
+
+
 def _stretch(t: np.ndarray, y: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray]:
     """Resample ``y(t)`` on an even grid to ``t_end``, holding its last value past t[-1]."""
     grid = np.linspace(0.0, t_end, max(t.size, MAX_PLOT_POINTS))
@@ -455,7 +465,7 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
         peak,
         sett,
     )
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))
+    return _checked(data, gaps=(7, 8))
 
 
 def voltage_plot(
@@ -473,7 +483,7 @@ def voltage_plot(
     if saturated is not None:
         sat = np.interp(ts, saturated.t, saturated.e_m)
     data = (ts, sat, e[idx], np.full(n, v_max), np.full(n, -v_max))
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))
+    return _checked(data)
 
 
 def disturbance_plot(analysis: Analysis) -> PlotData:
@@ -485,4 +495,4 @@ def disturbance_plot(analysis: Analysis) -> PlotData:
     ts = t[idx]
     ss = np.full(ts.size, d.steady_state_error)
     data = (ts, y[idx], ss)
-    return PlotData(tuple(np.asarray(a, dtype=np.float64) for a in data))
+    return _checked(data)
