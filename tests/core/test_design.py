@@ -210,3 +210,25 @@ def test_bad_design_requests_raise_with_exact_message(call, error, message):
     with pytest.raises(error) as info:
         call()
     assert str(info.value) == message
+
+
+def test_extreme_plants_raise_design_error_not_overflow():
+    """Admissible but extreme plants give a DesignError, never OverflowError or LinAlgError."""
+    with pytest.raises(DesignError) as info:
+        design(Plant(1e-9, 1e9), Spec(0.05, 1e-6), "PID")
+    assert str(info.value) == (
+        "the design needs K_P = 1.94e+32, beyond +/-1e+12: the plant (K_m = 1e-09, T_m = 1e+09) "
+        "or the spec is too extreme"
+    )
+    with pytest.raises(DesignError) as info:
+        design(Plant(20.0, 4e-236), SPEC, "P")
+    assert str(info.value) == (
+        "the design overflows: the plant or spec is too extreme for pole placement "
+        "(K_m = 20, T_m = 4e-236, w_nd = 5.8)"
+    )
+
+
+def test_denormal_derivative_gain_has_no_finite_zero():
+    """A denormal K_D puts the PD zero at infinity instead of crashing np.roots."""
+    assert Gains(1.0, 2e-309).zeros == ()
+    assert Gains(0.0).zeros == ()

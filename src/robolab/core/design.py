@@ -105,7 +105,15 @@ class Gains:
     @property
     def zeros(self) -> tuple[complex, ...]:
         """Zeros of K(s), which are the closed-loop zeros under unity feedback (176.30, 176.46)."""
-        num = np.trim_zeros(self.num, "f")
+        num = self.num
+        scale = float(np.max(np.abs(num)))
+        if scale == 0.0:
+            return ()
+        num = num / scale
+        # Leading coefficients below 1e-300 of the largest (a denormal K_D, say) are zeros at
+        # infinity: dropping them keeps np.roots' companion matrix finite.
+        while num.size > 1 and abs(num[0]) < 1e-300:
+            num = num[1:]
         if num.size <= 1:
             return ()
         return tuple(complex(z) for z in np.roots(num))
@@ -155,6 +163,26 @@ def design(
         raise DesignError(f"plant must be a Plant or a Motor (got {type(plant).__name__})")
     if not isinstance(spec, Spec):
         raise DesignError(f"spec must be a Spec (got {type(spec).__name__})")
+    try:
+        return _design(plant, spec, name, extra_pole, p_match)
+    except OverflowError:
+        raise DesignError(
+            "the design overflows: the plant or spec is too extreme for pole placement "
+            f"(K_m = {plant.K_m:.3g}, T_m = {plant.T_m:.3g}, w_nd = {spec.wn:.3g})"
+        ) from None
+
+
+def _check_gains(plant: Plant, **gains: float) -> None:
+    """Raise DesignError when a designed gain is beyond what :class:`Gains` accepts."""
+    for name, value in gains.items():
+        if not (abs(value) <= _GAIN_LIMIT):
+            raise DesignError(
+                f"the design needs {name} = {value:.3g}, beyond +/-{_GAIN_LIMIT:.0e}: the plant "
+                f"(K_m = {plant.K_m:.3g}, T_m = {plant.T_m:.3g}) or the spec is too extreme"
+            )
+
+
+def _design(plant: Plant, spec: Spec, name: str, extra_pole: float | None, p_match: str) -> Gains:
     Km, Tm = plant.K_m, plant.T_m
     zeta, wn, sigma = spec.zeta, spec.wn, spec.sigma
     warnings: list[str] = []
@@ -168,6 +196,7 @@ def design(
             wn_reached = 1.0 / (2.0 * zeta * Tm)
         else:
             raise DesignError(f"p_match must be 'wn' or 'zeta' (got {p_match!r})")
+        _check_gains(plant, K_p=Kp)
         zeta_reached = 1.0 / (2.0 * wn_reached * Tm)  # 176.23
         sigma_reached = 1.0 / (2.0 * Tm)
         disc = complex(sigma_reached**2 - wn_reached**2) ** 0.5
@@ -196,6 +225,7 @@ def design(
             raise DesignError("extra_pole is only used by a PID design")
         Kp = wn**2 * Tm / Km  # 176.32
         Kd = (2.0 * zeta * wn * Tm - 1.0) / Km  # corrected 176.33
+        _check_gains(plant, K_p=Kp, K_D=Kd)
         feasible, reason = True, ""
         if Kd < 0:
             feasible = False
@@ -219,6 +249,7 @@ def design(
     Kp = Tm * (wn**2 + 2.0 * zeta * wn * d) / Km
     Kd = (Tm * (2.0 * zeta * wn + d) - 1.0) / Km
     Ki = Tm * wn**2 * d / Km
+    _check_gains(plant, K_P=Kp, K_D=Kd, K_I=Ki)
     feasible, reason = True, ""
     if Kd < 0:
         feasible = False
