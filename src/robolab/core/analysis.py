@@ -28,7 +28,7 @@ from ..errors import AnalysisError, ParameterError, check_number
 from .design import Gains
 from .locus import Asymptotes as Asymptotes
 from .locus import Locus as Locus
-from .locus import check_n_gains, root_locus, roots
+from .locus import check_n_gains, pmul, ptrim, root_locus, roots
 from .motor import Motor, Plant
 from .response import Disturbance as Disturbance
 from .response import StepMetrics as StepMetrics
@@ -38,6 +38,9 @@ from .response import (
     dc_gain,
     loop_model,
     loop_polys,
+    modal_coefficients,
+    modal_eval,
+    modal_exact,
     peak_of,
     plant_model,
     simulate,
@@ -216,14 +219,47 @@ def analyze(
     shared = 0.5 * t_ref <= t_dist <= 2.0 * t_ref
     if shared:
         t_dist = t_ref
-    cols = ("ref", "dist") if shared else ("ref",)
 
-    t = _grid(t_ref, n)
-    sim = simulate(loop, t_ref, n, cols)
-    _finite("step response", sim)
-    y, dy = sim[0, :, 0], sim[1, :, 0]
+    # every response as an exact sum of modes when the poles allow it, else exact ZOH
+    vnum = pmul(ptrim(gains.num), model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
+    coeffs = modal_coefficients(poles, char, [num, vnum, dnum])
+    finals = [dc_gain(num, char), dc_gain(vnum, char), dc_gain(dnum, char)]
+    if coeffs is not None:
+        finals = [0.0 if math.isnan(f) else f for f in finals]
+
+    def responses(tf: float, with_dist: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(t, rows y, e, [yd], dy, de, [dyd]) on a grid to tf."""
+        t = _grid(tf, n)
+        if coeffs is not None:
+            k = 3 if with_dist else 2
+            rows = modal_eval(poles, coeffs[:k], finals[:k], t)
+        else:
+            sim = simulate(loop, tf, n, ("ref", "dist") if with_dist else ("ref",))
+            nx = loop.a.shape[0]
+            xs = sim[:nx, :, 0]
+            e = loop.c_e @ xs + loop.d_e
+            de = (loop.c_e @ loop.a) @ xs + float(loop.c_e @ loop.b_r)
+            if with_dist:
+                rows = np.stack([sim[0, :, 0], e, sim[0, :, 1], sim[1, :, 0], de, sim[1, :, 1]])
+            else:
+                rows = np.stack([sim[0, :, 0], e, sim[1, :, 0], de])
+        _finite("step response", rows)
+        return t, rows
+
+    def split(rows: np.ndarray, with_dist: bool):
+        k = 3 if with_dist else 2
+        return rows[:k], rows[k:]
+
+    t, rows = responses(t_ref, shared)
+    (val, der) = split(rows, shared)
+    y, dy = val[0], der[0]
+    exact = (
+        [None, None, None]
+        if coeffs is None
+        else [modal_exact(poles, coeffs[k], finals[k]) for k in range(3)]
+    )
     if stable:
-        metrics = step_metrics(t, y, dy, y_final)
+        metrics = step_metrics(t, y, dy, y_final, exact[0])
         if auto:
             # the pole-based estimate is checked against the response itself (once)
             ts = metrics.settling_time
@@ -236,11 +272,10 @@ def analyze(
                 t_ref = retry
                 if shared:
                     t_dist = t_ref
-                t = _grid(t_ref, n)
-                sim = simulate(loop, t_ref, n, cols)
-                _finite("step response", sim)
-                y, dy = sim[0, :, 0], sim[1, :, 0]
-                metrics = step_metrics(t, y, dy, y_final)
+                t, rows = responses(t_ref, shared)
+                (val, der) = split(rows, shared)
+                y, dy = val[0], der[0]
+                metrics = step_metrics(t, y, dy, y_final, exact[0])
         if math.isnan(metrics.settling_time):
             warnings.append(
                 f"the step response has not settled within 2 % of its final value by "
@@ -255,25 +290,26 @@ def analyze(
     else:
         metrics = _NAN_METRICS
 
-    # -- voltage: regular part c_e x + K_p theta_d, impulse K_D at t = 0 -----------------
-    nx = loop.a.shape[0]
-    xs = sim[:nx, :, 0]
-    e = loop.c_e @ xs + loop.d_e
-    de = (loop.c_e @ loop.a) @ xs + float(loop.c_e @ loop.b_r)
+    # -- voltage: the regular part of e_m; the impulse K_D at t = 0 is reported apart ------
+    e, de = val[1], der[1]
     sign = 1.0 if e.max() >= -e.min() else -1.0
-    _, e_pk = peak_of(t, e, de, sign)
+    _, e_pk = peak_of(t, e, de, sign, exact[1])
     voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
 
     # -- load disturbance ---------------------------------------------------------------
     if shared:
-        td, yd, dyd = t, sim[0, :, 1], sim[1, :, 1]
+        td, yd, dyd = t, val[2], der[2]
     else:
         td = _grid(t_dist, n)
-        simd = simulate(loop, t_dist, n, ("dist",))
-        _finite("disturbance response", simd)
-        yd, dyd = simd[0, :, 0], simd[1, :, 0]
+        if coeffs is not None:
+            rows_d = modal_eval(poles, coeffs[2:3], finals[2:3], td)
+            yd, dyd = rows_d[0], rows_d[1]
+        else:
+            simd = simulate(loop, t_dist, n, ("dist",))
+            yd, dyd = simd[0, :, 0], simd[1, :, 0]
+        _finite("disturbance response", np.stack([yd, dyd]))
     sign = 1.0 if yd.max() >= -yd.min() else -1.0
-    d_tpk, d_pk = peak_of(td, yd, dyd, sign)
+    d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact[2])
     disturbance = Disturbance(
         t=td,
         y=yd,

@@ -30,8 +30,10 @@ state), so they do not carry the grid's resolution error.
 
 from __future__ import annotations
 
+import cmath
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -361,6 +363,51 @@ def simulate(loop: LoopModel, t_final: float, n: int, columns: tuple[str, ...]) 
 
 
 # --------------------------------------------------------------------------------------------
+# modal (partial-fraction) evaluation
+# --------------------------------------------------------------------------------------------
+
+MODAL_SEPARATION = 1e-4
+"""Poles closer than this (relative) make residues large and cancelling: ZOH is used then."""
+
+
+def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> np.ndarray | None:
+    """Residues c_i of N(s)/(s P(s)) at the poles p_i of P, for each numerator N.
+
+    The unit-step response of N/P is then N(0)/P(0) + sum_i c_i exp(p_i t) for t > 0, and
+    its derivative sum_i c_i p_i exp(p_i t); c_i = N(p_i) / (p_i P'(p_i)) with
+    P'(p_i) = lead prod_(j != i) (p_i - p_j). An improper N/P (the voltage K/(1 + K G) of a
+    PD or PID, 176.11) has the same residues as its proper part, so this is the regular
+    part without the impulse. Exact given accurate poles, which :func:`.locus.roots`
+    delivers to full relative accuracy even for a stiff loop (a ZOH step of a matrix with
+    |p_fast| / |p_slow| = 1e10 loses ~eps 1e10 in the slow mode). Returns None (use ZOH)
+    when a pole is 0 or two poles are closer than ``MODAL_SEPARATION`` (relative).
+    """
+    ps = [complex(p) for p in poles]
+    lead = char[0]
+    dp = []
+    for i, p in enumerate(ps):
+        if p == 0:
+            return None
+        prod = lead * p
+        for j, q in enumerate(ps):
+            if j != i:
+                if abs(p - q) <= MODAL_SEPARATION * (abs(p) + abs(q)):
+                    return None
+                prod *= p - q
+        dp.append(prod)
+    return np.array([[pval(num, p) / d for p, d in zip(ps, dp, strict=True)] for num in numerators])
+
+
+def modal_eval(poles, coeffs: np.ndarray, finals: list[float], t: np.ndarray) -> np.ndarray:
+    """Rows: each response (final + sum c_i e^(p_i t)), then each derivative, on grid ``t``."""
+    p = np.asarray(poles, dtype=complex)
+    e = np.exp(p[:, None] * t[None, :])
+    out = (np.concatenate([coeffs, coeffs * p[None, :]]) @ e).real
+    out[: len(finals)] += np.array(finals)[:, None]
+    return out
+
+
+# --------------------------------------------------------------------------------------------
 # choosing the time grid from the poles
 # --------------------------------------------------------------------------------------------
 
@@ -507,21 +554,62 @@ def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
     return h, _hermite(float(y[i]), float(y[i + 1]), h * float(dy[i]), h * float(dy[i + 1]))
 
 
-def peak_of(t: np.ndarray, y: np.ndarray, dy: np.ndarray, sign: float = 1.0) -> tuple[float, float]:
-    """(time, value) of the maximum of sign * y, refined by Hermite interpolation."""
+Exact = Callable[[float], tuple[float, float, float]]
+"""y(t), y'(t), y''(t) of a response at any time (the modal sum), for Newton polishing."""
+
+
+def _newton(exact: Exact, which: int, level: float, x: float, lo: float, hi: float) -> float:
+    """Solve y^(which)(x) = level by Newton inside [lo, hi] from the Hermite estimate x.
+
+    Keeps x if a step leaves the interval (the Hermite value is then the answer).
+    """
+    for _ in range(6):
+        v = exact(x)
+        d = v[which + 1]
+        if d == 0.0:
+            return x
+        xn = x - (v[which] - level) / d
+        if not lo <= xn <= hi:
+            return x
+        if abs(xn - x) <= 1e-15 * max(1.0, abs(x)):
+            return xn
+        x = xn
+    return x
+
+
+def _flip(exact: Exact | None, sign: float) -> Exact | None:
+    if exact is None or sign > 0:
+        return exact
+
+    def neg(x: float) -> tuple[float, float, float]:
+        a, b, c = exact(x)
+        return -a, -b, -c
+
+    return neg
+
+
+def peak_of(
+    t: np.ndarray, y: np.ndarray, dy: np.ndarray, sign: float = 1.0, exact: Exact | None = None
+) -> tuple[float, float]:
+    """(time, value) of the maximum of sign * y: the sample maximum refined by the Hermite
+    interpolant of y and y' on its two intervals, then by Newton on ``exact`` if given."""
     i = int(np.argmax(y)) if sign > 0 else int(np.argmin(y))
     best_t, best_v = float(t[i]), float(y[i])
     for j in (i - 1, i):
         if 0 <= j < t.size - 1:
             h, c = _interval(t, y, dy, j)
             for x in _critical(c):
-                v = _cval(c, x)
+                tc, v = float(t[j]) + h * x, _cval(c, x)
+                if exact is not None:
+                    # every candidate is an exact value: the interpolant can overshoot
+                    tc = _newton(exact, 1, 0.0, tc, float(t[j]), float(t[j + 1]))
+                    v = exact(tc)[0]
                 if sign * v > sign * best_v:
-                    best_t, best_v = float(t[j]) + h * x, v
+                    best_t, best_v = tc, v
     return best_t, best_v
 
 
-def _first_reach(t, y, dy, level: float) -> float:
+def _first_reach(t, y, dy, level: float, exact: Exact | None = None) -> float:
     """First time y(t) >= level (y rising towards a positive final value); nan if never."""
     i = int(np.argmax(y >= level))
     if y[i] < level:
@@ -530,10 +618,15 @@ def _first_reach(t, y, dy, level: float) -> float:
         return float(t[0])
     h, c = _interval(t, y, dy, i - 1)
     x = _crossing(c, level, last=False)
-    return float(t[i - 1]) + h * (x if x is not None else 1.0)
+    tc = float(t[i - 1]) + h * (x if x is not None else 1.0)
+    if exact is not None:
+        tc = _newton(exact, 0, level, tc, float(t[i - 1]), float(t[i]))
+    return tc
 
 
-def settling_of(t, y, dy, final: float, band: float = SETTLING_BAND) -> float:
+def settling_of(
+    t, y, dy, final: float, band: float = SETTLING_BAND, exact: Exact | None = None
+) -> float:
     """Last time |y/final - 1| >= band, refined between samples; nan if not settled."""
     tol = band * abs(final)
     outside = np.abs(y - final) >= tol
@@ -547,6 +640,7 @@ def settling_of(t, y, dy, final: float, band: float = SETTLING_BAND) -> float:
     level = final + math.copysign(tol, float(y[i]) - final)
     x = _crossing(c, level, last=True)
     ts = float(t[i]) + h * (x if x is not None else 0.0)
+    lo, hi = float(t[i]), float(t[i + 1])
     # an excursion hidden between two samples inside the band needs an extremum there
     sb = np.signbit(dy[i + 1 :])
     flips = np.flatnonzero(sb[:-1] != sb[1:]).tolist()
@@ -559,40 +653,69 @@ def settling_of(t, y, dy, final: float, band: float = SETTLING_BAND) -> float:
                 level = final + math.copysign(tol, v - final)
                 cc = (c[0] - level, c[1], c[2], c[3])
                 xe = _crossing(cc, 0.0, last=True)
-                return float(t[j]) + h * (xe if xe is not None else xc)
+                ts = float(t[j]) + h * (xe if xe is not None else xc)
+                lo, hi = float(t[j]), float(t[j + 1])
+                break
+        else:
+            continue
+        break
+    if exact is not None:
+        ts = _newton(exact, 0, level, ts, lo, hi)
     return ts
 
 
-def step_metrics(t: np.ndarray, y: np.ndarray, dy: np.ndarray, final: float) -> StepMetrics:
+def step_metrics(
+    t: np.ndarray, y: np.ndarray, dy: np.ndarray, final: float, exact: Exact | None = None
+) -> StepMetrics:
     """Step-response figures of samples ``y`` (derivative ``dy``) with the given final value.
 
     Same conventions as ``control.step_info`` (peak = max |y| and its time; overshoot from
     max(sign(final) y); 2 % settling: last exit from the band; rise from the first time at
-    10 % to the first at 90 %), refined between samples.
+    10 % to the first at 90 %), refined between samples by Hermite interpolation and, when
+    ``exact`` evaluates the response anywhere (the modal sum), by Newton steps on it.
     """
     nan = math.nan
     if not (math.isfinite(final) and final != 0.0):
         return StepMetrics(final, nan, nan, nan, nan, nan, 1.0 - final)
     sgn = 1.0 if final > 0 else -1.0
     ys, dys = (y, dy) if sgn > 0 else (-y, -dy)
-    t_os, v_os = peak_of(t, ys, dys)
+    ex = _flip(exact, sgn)
+    t_os, v_os = peak_of(t, ys, dys, 1.0, ex)
     overshoot = max(0.0, (v_os - abs(final)) / abs(final)) if v_os > 0 else 0.0
     # peak of |y| (python-control's Peak / PeakTime): the overshoot peak unless the response
     # undershoots further than it overshoots
     t_pk, v_pk = t_os, v_os
     if float(ys.min()) < -v_os:
-        t_pk, v_pk = peak_of(t, -ys, -dys)
-    t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final))
-    t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final))
+        t_pk, v_pk = peak_of(t, ys, dys, -1.0, ex)
+    t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final), ex)
+    t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final), ex)
     return StepMetrics(
         final_value=final,
         overshoot=overshoot,
         peak=abs(v_pk),
         peak_time=t_pk,
-        settling_time=settling_of(t, y, dy, final),
+        settling_time=settling_of(t, y, dy, final, exact=exact),
         rise_time=t90 - t10,
         steady_state_error=1.0 - final,
     )
+
+
+def modal_exact(poles, coeffs: np.ndarray, final: float) -> Exact:
+    """The modal sum final + sum c_i e^(p_i t) and its first two derivatives at any t."""
+    ps = [complex(p) for p in poles]
+    cs = [complex(c) for c in coeffs]
+    c1 = [c * p for c, p in zip(cs, ps, strict=True)]
+    c2 = [c * p for c, p in zip(c1, ps, strict=True)]
+
+    def f(x: float) -> tuple[float, float, float]:
+        es = [cmath.exp(p * x) for p in ps]
+        return (
+            final + sum(c * e for c, e in zip(cs, es, strict=True)).real,
+            sum(c * e for c, e in zip(c1, es, strict=True)).real,
+            sum(c * e for c, e in zip(c2, es, strict=True)).real,
+        )
+
+    return f
 
 
 def dc_gain(num: Poly, char: Poly) -> float:
