@@ -491,15 +491,13 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
     if not num:
         return []
     q = padd(pmul(num, pder(den)), pmul(pder(num), den), -1.0)
-    if poles is None:
-        poles = roots(den)
-    scale = max([1.0] + [abs(p) for p in poles])
+    pl = [complex(p) for p in (roots(den) if poles is None else poles)]
+    scale = max([1.0] + [abs(p) for p in pl])
     out: list[tuple[float, complex]] = []
-    for s in roots(q):
-        s = complex(s)
+    for s in roots(q).tolist():
         if not (math.isfinite(s.real) and math.isfinite(s.imag)):
             continue
-        if any(abs(s - p) <= 1e-7 * (abs(p) + scale) for p in poles):
+        if any(abs(s - p) <= 1e-7 * (abs(p) + scale) for p in pl):
             continue
         k = _gain_at(num, den, s)
         if not _real_positive(k):
@@ -532,9 +530,10 @@ def _re_im(p: Poly) -> tuple[Poly, Poly]:
 def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     """Gains k > 0 and frequencies w >= 0 [rad/s] where a root of D + k N is on the j-axis.
 
-    With s = j w, D(jw) + k N(jw) = 0 needs Im(D(jw) conj N(jw)) = 0, a real polynomial in
-    w; each real root w >= 0 with a real positive k = -D(jw)/N(jw) is a crossing (the
-    Routh-Hurwitz stability boundary of the closed loop).
+    With s = j w, D(jw) + k N(jw) = 0 needs Im(D(jw) conj N(jw)) = 0: a real polynomial F(w)
+    which is odd (real parts of p(jw) are even in w, imaginary parts odd), so F = w G(w^2)
+    and the candidates are w = 0 and w = sqrt(u) for the real roots u >= 0 of G. Each with
+    a real positive k = -D(jw)/N(jw) is a crossing (the Routh-Hurwitz stability boundary).
     """
     num, den = ptrim(num), ptrim(den)
     if not num:
@@ -544,14 +543,17 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     f = padd(pmul(di, nr), pmul(dr, ni), -1.0)
     if not f:
         return []
-    if poles is None:
-        poles = roots(den)
-    scale = max([1.0] + [abs(p) for p in poles])
+    pl = [complex(p) for p in (roots(den) if poles is None else poles)]
+    scale = max([1.0] + [abs(p) for p in pl])
+    # F is odd: F(w) = w G(w^2); G's coefficients are every other one of F / w
+    deg = len(f) - 1
+    g = tuple(c for i, c in enumerate(f) if (deg - i) % 2 == 1)
+    cands = [0.0]
+    for u in roots(g).tolist():
+        if abs(u.imag) <= 1e-7 * (abs(u) + scale * scale) and u.real >= -1e-12 * scale * scale:
+            cands.append(math.sqrt(max(u.real, 0.0)))
     out: list[tuple[float, float]] = []
-    for w in roots(f):
-        if abs(w.imag) > 1e-7 * (abs(w) + scale) or w.real < -1e-9 * scale:
-            continue
-        wr = max(float(w.real), 0.0)
+    for wr in cands:
         k = _gain_at(num, den, complex(0.0, wr))
         if not _real_positive(k):
             continue
@@ -621,7 +623,7 @@ def _gain_grid(
     return g, int(np.searchsorted(g, 1.0))
 
 
-def _start_gain(num: Poly, den: Poly, poles: np.ndarray, scale: float) -> float:
+def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
     """Gain at which the roots have moved about 1e-3 ``scale`` off the open-loop poles.
 
     Near a pole p of multiplicity m, D(s) ~ D_m (s - p)^m with D_m = D^(m)(p)/m!, so the
@@ -629,13 +631,13 @@ def _start_gain(num: Poly, den: Poly, poles: np.ndarray, scale: float) -> float:
     """
     delta = 1e-3 * scale
     k_best = math.inf
+    pl = [complex(p) for p in poles]
     done: list[complex] = []
-    for p in poles:
-        p = complex(p)
+    for p in pl:
         if any(abs(p - q) <= 1e-9 * scale for q in done):
             continue
         done.append(p)
-        m = sum(1 for q in poles if abs(complex(q) - p) <= 1e-6 * scale)
+        m = sum(1 for q in pl if abs(q - p) <= 1e-6 * scale)
         deriv = den
         fact = 1.0
         for i in range(1, m + 1):
@@ -703,11 +705,13 @@ def root_locus(
             breakaway_gains=(),
             design_index=1,
         )
-    brk = breakaway_points(num, den, poles)
-    crs = crossings(num, den, poles)
-    scale = max([abs(complex(z)) for z in (*poles, *zeros) if z != 0] or [1.0])
+    pl = poles.tolist()
+    zl = zeros.tolist()
+    brk = breakaway_points(num, den, pl)
+    crs = crossings(num, den, pl)
+    scale = max([abs(z) for z in (*pl, *zl) if z != 0] or [1.0])
     gains, i1 = _gain_grid(
-        n_gains, [k for k, _ in brk] + [k for k, _ in crs], _start_gain(num, den, poles, scale)
+        n_gains, [k for k, _ in brk] + [k for k, _ in crs], _start_gain(num, den, pl, scale)
     )
     # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0
     inv = 1.0 / den[0]
@@ -744,8 +748,8 @@ def root_locus(
     return Locus(
         gains=gains,
         roots=rts,
-        open_loop_poles=tuple(complex(p) for p in poles),
-        open_loop_zeros=tuple(complex(z) for z in zeros),
+        open_loop_poles=tuple(pl),
+        open_loop_zeros=tuple(zl),
         asymptotes=asymptotes(num, den),
         breakaway=tuple(s for _, s in brk),
         crossings=tuple(crs),
