@@ -4,6 +4,13 @@ The public API: build a :class:`Motor` (or a :class:`Plant`), state a :class:`Sp
 :func:`design` the :class:`Gains`, and :func:`analyze` the loop.
 """
 
+from .core.analysis import Analysis as Analysis
+from .core.analysis import Asymptotes as Asymptotes
+from .core.analysis import Disturbance as Disturbance
+from .core.analysis import Locus as Locus
+from .core.analysis import StepMetrics as StepMetrics
+from .core.analysis import Voltage as Voltage
+from .core.analysis import analyze as analyze
 from .core.design import CONTROLLERS as CONTROLLERS
 from .core.design import Gains as Gains
 from .core.design import design as design

@@ -215,8 +215,9 @@ def analyze(
         t_ref = t_dist = float(t_final)
         cap = math.inf
         auto = False
-    # one simulation for both experiments unless their transients differ a lot in length
-    shared = 0.5 * t_ref <= t_dist <= 2.0 * t_ref
+    # one grid for both experiments unless their transients differ in length (a PID's
+    # disturbance dies out with its slow integral mode)
+    shared = abs(t_dist - t_ref) <= 0.1 * t_ref
     if shared:
         t_dist = t_ref
 
