@@ -39,6 +39,7 @@ __all__ = [
     "ImageDiff",
     "Readiness",
     "canvas_box",
+    "capture",
     "chromium_browser",
     "compare_images",
     "find_chromium",
@@ -276,6 +277,15 @@ _READY_JS = """
     }
     if (geometryNodes === 0) return null;
   }
+  if (o.environment) {
+    // viser lights the scene with an HDR environment map that loads asynchronously and
+    // then fades the canvas in over a few frames: until both are done the robot's shading
+    // is not final (darker, half transparent).
+    const m = window.__viserMutable;
+    if (!m || !m.scene || !m.scene.environment || !m.canvas) return null;
+    const op = m.canvas.style.opacity;
+    if (op !== '' && Number(op) < 1) return null;
+  }
   const info = (window.__viserTestpoints || {}).rendererInfo;
   const renderFrame = info && info.render ? info.render.frame : -1;
   return {state, frame, locus, times, meshes, renderFrame};
@@ -325,6 +335,7 @@ def wait_until_ready(
     robot: bool = True,
     locus: bool = True,
     time_plots: bool = True,
+    environment: bool = True,
     allow_error: bool = False,
 ) -> Readiness:
     """Wait until the studio in ``page`` has drawn its plots and robot; never a fixed sleep.
@@ -334,8 +345,10 @@ def wait_until_ready(
     message is then what is shown, and the plots are not required) and ``data-frame >=
     min_frame``; the root locus has traces drawn (``locus``); every time chart holds more
     than two samples (``time_plots``; an unstable first design leaves them empty); every
-    robot mesh under ``/robot`` has geometry (``robot``); then the 3D canvas renders two
-    more frames so the picture contains all of that. Raises Playwright's ``TimeoutError``
+    robot mesh under ``/robot`` has geometry (``robot``); the scene's environment map (the
+    lighting) has loaded and the canvas has faded in (``environment``; pass False when the
+    server disables the map); then the 3D canvas renders two more frames so the picture
+    contains all of that. Raises Playwright's ``TimeoutError``
     after ``timeout_s``.
     """
     from ..app.panels import STATUS_ID
@@ -348,6 +361,7 @@ def wait_until_ready(
         "locus": bool(locus),
         "timePlots": bool(time_plots),
         "robot": bool(robot),
+        "environment": bool(environment),
         "root": ROBOT_ROOT,
         "meshMessages": list(_MESH_MESSAGES),
     }
@@ -389,7 +403,10 @@ def open_studio_page(
 PLOT_POINTS_JS = """() => {
   const out = {locus: {}, time: {}};
   const el = document.querySelector('.js-plotly-plot');
-  if (el && el.data) for (const t of el.data) out.locus[t.name || '?'] = (t.x || []).length;
+  if (el && el.data) for (const t of el.data) {
+    const k = t.name || '?';
+    out.locus[k] = (out.locus[k] || 0) + (t.x || []).length;
+  }
   const ups = Object.values((window.__viserTestpoints || {}).uplots || {});
   for (const u of ups) {
     const title = (u.chart.root.querySelector('.u-title') || {}).textContent || '?';
@@ -398,8 +415,8 @@ PLOT_POINTS_JS = """() => {
   }
   return out;
 }"""
-"""JS returning ``{"locus": {trace name: points}, "time": {chart title: [finite values per
-series]}}`` for the plots currently in the page."""
+"""JS returning ``{"locus": {trace name: points summed over the traces of that name},
+"time": {chart title: [finite values per series]}}`` for the plots currently in the page."""
 
 
 def plot_points(page: Any) -> dict[str, dict[str, Any]]:
@@ -422,37 +439,69 @@ def canvas_box(page: Any) -> dict[str, float]:
     return dict(box)
 
 
-def _set_robot_visible(page: Any, visible: bool) -> bool:
-    return bool(
+def _set_robot_visible(page: Any, visible: bool) -> int:
+    # viser re-applies each scene node's own visibility on every frame, so the node at
+    # ROBOT_ROOT cannot be hidden from the page; the meshes inside its GLB assets are ours
+    # to toggle (three.js skips invisible meshes). Returns the meshes toggled.
+    return int(
         page.evaluate(
             """([root, v]) => {
               const o = window.__viserMutable && window.__viserMutable.nodeRefFromName[root];
-              if (!o) return false;
-              o.visible = v;
-              return true;
+              if (!o) return -1;
+              let n = 0;
+              o.traverse(c => {
+                if (!c.isMesh) return;
+                if (!v) {
+                  if (c.visible) { c.userData.robolabHidden = true; c.visible = false; n++; }
+                } else if (c.userData.robolabHidden) {
+                  delete c.userData.robolabHidden; c.visible = true; n++;
+                }
+              });
+              return n;
             }""",
             [ROBOT_ROOT, visible],
         )
     )
 
 
+def capture(page: Any, clip: dict[str, float] | None = None) -> bytes:
+    """PNG of the page's current compositor frame (optionally a ``clip`` rectangle [CSS px]).
+
+    Uses CDP ``Page.captureScreenshot`` directly: Playwright's ``page.screenshot`` injects
+    a style (caret hiding) that makes viser re-render the 3D scene, and on SwiftShader one
+    frame of a meshed robot (UR5: 370k triangles with the shadow pass) costs 1-2 s of CPU.
+    """
+    import base64
+
+    params: dict[str, Any] = {"format": "png", "captureBeyondViewport": False}
+    if clip is not None:
+        params["clip"] = {**clip, "scale": 1}
+    cdp = page.context.new_cdp_session(page)
+    try:
+        data = cdp.send("Page.captureScreenshot", params)["data"]
+    finally:
+        cdp.detach()
+    return base64.b64decode(data)
+
+
 def robot_pixels(page: Any, *, threshold: int = 24) -> tuple[int, int]:
     """(pixels the robot covers in the 3D canvas, canvas pixels), measured by rendering.
 
-    The canvas is captured with the robot, then with its root node hidden in three.js (and
-    shown again): pixels whose largest channel difference exceeds ``threshold`` (of 255)
-    are the robot's. Needs Pillow.
+    The canvas is captured with the robot, then with the robot's meshes hidden in three.js
+    (and shown again): pixels whose largest channel difference exceeds ``threshold`` (of
+    255) are the robot's. Needs Pillow.
     """
     from PIL import Image, ImageChops
 
     box = canvas_box(page)
     wait_rendered(page)
-    with_robot = Image.open(io.BytesIO(page.screenshot(clip=box))).convert("RGB")
-    if not _set_robot_visible(page, False):
+    with_robot = Image.open(io.BytesIO(capture(page, box))).convert("RGB")
+    hidden = _set_robot_visible(page, False)
+    if hidden < 0:
         raise RuntimeError(f"the scene has no node {ROBOT_ROOT}")
     try:
         wait_rendered(page)
-        without = Image.open(io.BytesIO(page.screenshot(clip=box))).convert("RGB")
+        without = Image.open(io.BytesIO(capture(page, box))).convert("RGB")
     finally:
         _set_robot_visible(page, True)
         wait_rendered(page)
