@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from robolab.lessons import LessonError, find_lesson, load_lesson, load_lessons
+from robolab.lessons import SETTABLE, LessonError, find_lesson, load_lesson, load_lessons
 
 GOOD = """+++
 id = "demo"
@@ -88,8 +88,7 @@ def test_a_lesson_file_parses_into_steps(tmp_path):
         (
             GOOD.replace('controller = "PD"\n```\n\n```solution', 'eval = "x"\n```\n\n```solution'),
             "09-demo.md, step 1 (First step): set block: unknown studio input 'eval'; allowed: "
-            "B, J_l, J_m, K_b, K_t, Kd, Ki, Kp, L, R, V_max, controller, d_ratio, full, gain_mode, "
-            "overshoot_pct, p_match, preset, r, saturation, settling_time, step",
+            + ", ".join(sorted(SETTABLE)),
         ),
         (
             GOOD.replace("overshoot_pct = 5", 'overshoot_pct = "five"'),

@@ -126,7 +126,8 @@ class LessonPane:
             self.passed = False
             return
         step = lesson.steps[i]
-        ns = namespace(values, frame.motor, frame.spec, frame.gains, frame.analysis)
+        arm = frame.arm.names if frame.arm is not None else None
+        ns = namespace(values, frame.motor, frame.spec, frame.gains, frame.analysis, arm)
         try:
             ok = step.check.passes(ns)  # type: ignore[union-attr]
         except CheckError as exc:

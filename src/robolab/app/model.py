@@ -14,8 +14,8 @@ import html
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +25,11 @@ from ..core.motor import Motor
 from ..core.specs import Spec
 from ..errors import ParameterError, RobolabError, check_number
 from . import plots
+from .arm_model import ArmFrame, compute_arm, is_arm, robot_by_name
 from .presets import PRESETS
+
+if TYPE_CHECKING:
+    from ..arm import Robot
 
 __all__ = [
     "CONTROLLERS",
@@ -35,6 +39,7 @@ __all__ = [
     "P_MATCH",
     "Frame",
     "compute",
+    "compute_single",
     "fmt",
     "inputs_from_preset",
     "parse_number",
@@ -174,6 +179,9 @@ class Frame:
     """Whether the analysed loop is stable (time plots are only replaced when it is)."""
     setpoint: float = math.nan
     """Commanded link angle r * step [rad] (the green line in 3D)."""
+    arm: ArmFrame | None = None
+    """The multi-joint part (:func:`robolab.app.arm_model.compute_arm`): plan, preview,
+    readouts; None for a single-joint robot."""
 
     @property
     def ok(self) -> bool:
@@ -343,12 +351,31 @@ def _saturation(
     return out, tuple(sim.warnings)
 
 
-def compute(inputs: Mapping[str, Any]) -> Frame:
+def compute(inputs: Mapping[str, Any], robot: Robot | None = None) -> Frame:
     """One frame from the newest panel values (see :data:`DEFAULTS` for the keys).
 
     Never raises a :class:`~robolab.errors.RobolabError`: each one becomes a message in
     ``Frame.errors`` under the panel it belongs to, and the stages after it are skipped.
+
+    For a multi-joint robot -- ``robot``, or else the catalogue robot named by
+    ``inputs["robot"]`` -- ``Frame.arm`` holds :func:`~robolab.app.arm_model.compute_arm` of
+    the same inputs (its errors stay in ``Frame.arm.errors``). An unknown robot name is a
+    message in ``Frame.errors["robot"]``.
     """
+    frame = compute_single(inputs)
+    if robot is None and inputs.get("robot") not in (None, ""):
+        try:
+            robot = robot_by_name(str(inputs["robot"]))
+        except RobolabError as exc:
+            return replace(frame, errors={**frame.errors, "robot": str(exc)})
+    if is_arm(robot):
+        assert robot is not None
+        return replace(frame, arm=compute_arm(inputs, robot))
+    return frame
+
+
+def compute_single(inputs: Mapping[str, Any]) -> Frame:
+    """The single-joint part of :func:`compute`: design and analysis of the Motor panel."""
     errors: dict[str, str] = {}
 
     def fail(exc: RobolabError, default: str) -> None:

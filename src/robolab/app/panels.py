@@ -215,7 +215,8 @@ class Panels:
     status: viser.GuiHtmlHandle
     """Readiness line (see :data:`STATUS_ID`)."""
     messages: dict[str, viser.GuiMarkdownHandle]
-    """Per panel ("motor", "specs", "controller", "simulation", "result"): error text."""
+    """Per panel ("robot", "arm", "target", "motor", "specs", "controller", "simulation",
+    "result"): error text."""
     fields: dict[str, LogField]
     """LogFields by input name (motor constants, settling_time, Kp, Kd, Ki, V_max, step)."""
     inputs: dict[str, Any]
@@ -248,7 +249,20 @@ class Panels:
     lesson_folder: viser.GuiFolderHandle | None = None
     """Folder of the lesson pane (hidden until a lesson pane fills it)."""
     extra: dict[str, Any] = field(default_factory=dict)
-    """Room for later panels (lessons, multi-joint controllers)."""
+    """Room for later panels."""
+    robot_choice: Any = None
+    """Robot dropdown (catalogue names; hidden when the session has no robot)."""
+    robot_note: viser.GuiMarkdownHandle | None = None
+    """The chosen robot's description."""
+    robot_folder: viser.GuiFolderHandle | None = None
+    """Folder of the robot dropdown."""
+    arm_folder: viser.GuiFolderHandle | None = None
+    """Folder inside Controller that holds the multi-joint controller (hidden for a single
+    joint; filled by :func:`robolab.app.arm_panels.build_arm_panels`)."""
+    motion_folder: viser.GuiFolderHandle | None = None
+    """Folder inside 3D arm that holds targets, Play / Pause / Reset and the live chart."""
+    single_note: viser.GuiMarkdownHandle | None = None
+    """Note above the single-joint controller widgets (multi-joint robots only)."""
 
 
 def _empty_plot(series: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
@@ -256,8 +270,17 @@ def _empty_plot(series: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
     return tuple(np.array([0.0, 1.0]) if i == 0 else np.zeros(2) for i in range(len(series)))
 
 
-def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = None) -> Panels:
-    """Lay out the studio on ``gui`` with the initial ``values`` (default :data:`DEFAULTS`)."""
+def build_panels(
+    gui: viser.GuiApi,
+    echo: Echo,
+    values: dict[str, Any] | None = None,
+    robots: tuple[str, ...] = (),
+) -> Panels:
+    """Lay out the studio on ``gui`` with the initial ``values`` (default :data:`DEFAULTS`).
+
+    ``robots``: names offered in the robot dropdown (none: no dropdown); ``values["robot"]``
+    is the one selected. The multi-joint folders start hidden and empty.
+    """
     v = dict(DEFAULTS if values is None else values)
     fields: dict[str, LogField] = {}
     inputs: dict[str, Any] = {}
@@ -272,6 +295,20 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
     status = gui.add_html(status_html("starting", 0, False))
     # Filled by robolab.app.lesson_panel when lessons exist; placed here so it comes first.
     lesson_folder = gui.add_folder("Lesson", expand_by_default=False, visible=False)
+    robot_folder = gui.add_folder("Robot", expand_by_default=False, visible=bool(robots))
+    with robot_folder:
+        message("robot")
+        current = str(v.get("robot") or "")
+        options = robots if robots else ("(none)",)
+        robot_choice = gui.add_dropdown(
+            "Robot",
+            options,
+            initial_value=current if current in options else options[0],
+            hint="The robot in the 3D view: robolab's own single link and planar 2R arm, or "
+            "an example-robot-data arm. Single link: the single-joint studio; two or more "
+            "joints: independent-joint, computed-torque and Cartesian control.",
+        )
+        robot_note = gui.add_markdown("")
 
     with gui.add_folder("Specs"):
         message("specs")
@@ -293,13 +330,21 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         spec_readout = gui.add_markdown("")
 
     with gui.add_folder("Controller"):
+        arm_folder = gui.add_folder("Arm: all joints", visible=False)
+        with arm_folder:
+            message("arm")
+        single_note = gui.add_markdown(
+            "<small><b>Single-joint design</b> (the Design tab): the motor of the Motor panel "
+            "under P/PD/PID.</small>",
+            visible=False,
+        )
         message("controller")
         inputs["controller"] = gui.add_dropdown(
             "Structure", CONTROLLERS, initial_value=str(v["controller"])
         )
-        gui.add_markdown(
+        multi_hint = gui.add_markdown(
             "<small>Computed torque and Cartesian control come with multi-joint robots "
-            "(<code>--robot planar_2r</code>).</small>"
+            "(<code>--robot planar_2r</code>, or the Robot menu).</small>"
         )
         inputs["gain_mode"] = gui.add_dropdown(
             "Gains", GAIN_MODES, initial_value=str(v["gain_mode"])
@@ -357,6 +402,9 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         )
 
     with gui.add_folder("3D arm"):
+        motion_folder = gui.add_folder("Arm motion", visible=False)
+        with motion_folder:
+            message("target")
         play = gui.add_button("Play step response", icon=viser.Icon.PLAYER_PLAY)
         loop = gui.add_checkbox("Loop", True)
         anim_note = gui.add_markdown("")
@@ -416,6 +464,13 @@ def build_panels(gui: viser.GuiApi, echo: Echo, values: dict[str, Any] | None = 
         loop=loop,
         anim_note=anim_note,
         lesson_folder=lesson_folder,
+        extra={"multi_hint": multi_hint},
+        robot_choice=robot_choice,
+        robot_note=robot_note,
+        robot_folder=robot_folder,
+        arm_folder=arm_folder,
+        motion_folder=motion_folder,
+        single_note=single_note,
     )
 
 

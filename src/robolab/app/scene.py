@@ -4,8 +4,16 @@ Robots come from :mod:`robolab.arm`'s catalogue (own URDFs in ``assets/``, examp
 models, or a user's ``.urdf``), drawn with ``viser.extras.ViserUrdf`` and posed through the
 catalogue's joint mapping by name. The single-link arm's joint angle plays the step response
 of the current design: a Play button starts :class:`Player`, which steps the joint through
-``(t, angle)`` in slowed-down or real time (and loops). Multi-joint robots load too; until the
-arm controllers arrive only their first joint plays.
+``(t, angle)`` in slowed-down or real time (and loops). Multi-joint robots are posed every
+frame by the session's live simulation (:mod:`robolab.app.arm_runner`) through
+:meth:`RobotView.set_theta`, and :class:`ArmScene` draws their goal, gizmo and paths.
+
+Posing is the per-frame cost that matters: ``ViserUrdf.update_cfg`` runs yourdfpy's forward
+kinematics on its scene graph (1-4 ms for Panda or UR5 here) and mutates the yourdfpy model
+that all sessions share, so it needs a process-wide lock. :class:`_JointPoser` computes each
+moving joint's parent-to-child transform from the URDF's joint origin and axis directly
+(origin @ rotation about the axis, as yourdfpy does) and sets the same viser frames: no
+shared state is written, so sessions pose their robots in parallel.
 """
 
 from __future__ import annotations
@@ -26,8 +34,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PLAY_FPS",
+    "ArmScene",
     "Player",
     "RobotView",
+    "camera_for",
     "playback_rate",
     "resolve_robot",
 ]
@@ -69,11 +79,103 @@ _URDF_LOCK = threading.Lock()
 # shared model is serialised by this lock (held for microseconds per frame).
 
 
-class RobotView:
-    """The robot drawn in one scene (``client.scene``); its first joint is settable.
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    import viser.transforms as tf
 
-    The other joints stay at the robot's home configuration; the arm controllers of issue
-    4 drive them all.
+    return np.asarray(tf.SO3.from_matrix(R).wxyz)
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    # Rodrigues' formula for a unit axis (what trimesh's rotation_matrix gives yourdfpy).
+    x, y, z = axis
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return np.array(
+        [
+            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+        ]
+    )
+
+
+class _JointPoser:
+    """Sets the viser frame of every moving URDF joint from a yourdfpy configuration.
+
+    Reads ``ViserUrdf``'s frame handles (one per URDF joint, in ``joint_map`` order, the order
+    ``update_cfg`` uses) and the URDF's joints; ``ok`` is False when that layout is not found
+    (then the caller falls back to ``update_cfg``). Fixed joints keep the pose ``update_cfg``
+    gave them once; a joint whose value did not change is not re-sent.
+    """
+
+    def __init__(self, view: Any, urdf: Any) -> None:
+        frames = getattr(view, "_joint_frames", None)
+        joints = getattr(view, "_joint_map_values", None)
+        self.ok = bool(frames) and joints is not None and len(frames) == len(joints)
+        self._items: list[tuple[Any, np.ndarray, np.ndarray, bool, int | None, float, float]] = []
+        self._last: list[float] = []
+        if not self.ok:
+            return
+        index = {n: i for i, n in enumerate(urdf.actuated_joint_names)}
+        for joint, frame in zip(joints, frames, strict=True):
+            if joint.type not in ("revolute", "continuous", "prismatic"):
+                continue
+            origin = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
+            axis = np.array(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+            axis = axis / np.linalg.norm(axis)
+            src: int | None
+            if joint.mimic is not None:
+                src = index.get(joint.mimic.joint)
+                mult, off = float(joint.mimic.multiplier or 1.0), float(joint.mimic.offset or 0.0)
+            else:
+                src = index.get(joint.name)
+                mult, off = 1.0, 0.0
+            self._items.append((frame, origin, axis, joint.type == "prismatic", src, mult, off))
+        self._last = [math.nan] * len(self._items)
+
+    def pose(self, cfg: np.ndarray) -> int:
+        """Send the frames whose joint value changed; returns how many were sent."""
+        sent = 0
+        for k, (frame, origin, axis, prismatic, src, mult, off) in enumerate(self._items):
+            q = (float(cfg[src]) if src is not None else 0.0) * mult + off
+            if q == self._last[k]:
+                continue
+            self._last[k] = q
+            if prismatic:
+                frame.wxyz = _quat_wxyz(origin[:3, :3])
+                frame.position = origin[:3, 3] + origin[:3, :3] @ (axis * q)
+            else:
+                frame.wxyz = _quat_wxyz(origin[:3, :3] @ _axis_rotation(axis, q))
+                frame.position = origin[:3, 3]
+            sent += 1
+        return sent
+
+
+def robot_extent(robot: Robot) -> tuple[np.ndarray, float]:
+    """(centre [m], size [m]) of the robot's frames at its home configuration."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, robot.to_pinocchio(robot.home))
+    pin.updateFramePlacements(robot.model, data)
+    pts = np.array([np.array(M.translation) for M in data.oMf] + [[0.0, 0.0, 0.0]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return 0.5 * (lo + hi), max(float(np.max(hi - lo)), 0.3)
+
+
+def camera_for(robot: Robot) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(camera position, look-at point) [m] framing ``robot`` at its home configuration."""
+    centre, size = robot_extent(robot)
+    eye = centre + size * np.array([1.1, -1.6, 0.8])
+    return tuple(float(x) for x in eye), tuple(float(x) for x in centre)  # type: ignore[return-value]
+
+
+class RobotView:
+    """The robot drawn in one scene (``client.scene``).
+
+    Single-joint studio: :meth:`set_angle` moves the first joint (the others stay at home).
+    Multi-joint studio: :meth:`set_theta` poses every joint (one value per controlled joint,
+    pinocchio order, mapped to the URDF by name).
     """
 
     def __init__(self, target: Any, robot: Robot) -> None:
@@ -93,6 +195,12 @@ class RobotView:
         self.joint_names: tuple[str, ...] = tuple(robot.joint_names)
         """Controlled joints (pinocchio order); the first one plays the response."""
         self._lock = threading.Lock()
+        with _URDF_LOCK, target.atomic():
+            # One full update places the fixed joints; later frames only move the others.
+            self._urdf.update_cfg(robot.display_cfg(self._theta))
+        self._poser = _JointPoser(self._urdf, robot.urdf)
+        self.poses = 0
+        """Configurations pushed so far (frames of the animation)."""
         self._target_line = target.scene.add_line_segments(
             "/setpoint",
             np.zeros((1, 2, 3)),
@@ -105,12 +213,30 @@ class RobotView:
         """Set the first joint to home + ``angle`` [rad] (the others stay at home)."""
         if not math.isfinite(angle):
             return
-        with self._lock:  # the player thread and the worker both move the robot
-            theta = self._theta.copy()
-            theta[0] = float(self.robot.home[0]) + angle
-            cfg = self.robot.display_cfg(theta)
-            with _URDF_LOCK, self._target.atomic():
-                self._urdf.update_cfg(cfg)
+        theta = self._theta.copy()
+        theta[0] = float(self.robot.home[0]) + angle
+        self.set_theta(theta)
+
+    def set_theta(self, theta: np.ndarray) -> None:
+        """Pose every joint: theta [rad or m], one value per controlled joint (non-finite
+        values are ignored)."""
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.robot.nv,) or not np.all(np.isfinite(theta)):
+            return
+        cfg = self.robot.display_cfg(theta)
+        with self._lock:  # the player or runner thread and the worker both move the robot
+            with self._target.atomic():
+                if self._poser.ok:
+                    self._poser.pose(cfg)
+                else:
+                    with _URDF_LOCK:
+                        self._urdf.update_cfg(cfg)
+            self.poses += 1
+
+    @property
+    def fast(self) -> bool:
+        """Whether frames are posed without ``update_cfg`` (see :class:`_JointPoser`)."""
+        return self._poser.ok
 
     def show_setpoint(self, angle: float) -> None:
         """Draw the commanded link angle as a green line from the joint axis (single link)."""
@@ -122,9 +248,96 @@ class RobotView:
 
     def remove(self) -> None:
         """Remove the robot from the scene."""
-        with _URDF_LOCK:
+        import warnings
+
+        with _URDF_LOCK, warnings.catch_warnings():
+            # ViserUrdf.remove() removes each frame and then the meshes its frames held.
+            warnings.filterwarnings("ignore", "Attempted to remove already removed node")
             self._urdf.remove()
         self._target_line.remove()
+
+
+_C_GOAL = (214, 39, 40)
+_C_DESIRED = (44, 160, 44)
+_C_ACTUAL = (31, 95, 191)
+TRAIL_POINTS = 240
+"""End-effector positions kept in the drawn trail (the last ~7 s at 30 fps)."""
+
+
+def _polyline(points: np.ndarray) -> np.ndarray:
+    p = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    if p.shape[0] < 2:
+        p = np.vstack([p, p]) if p.shape[0] else np.zeros((2, 3), np.float32)
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+class ArmScene:
+    """Goal marker, 3D gizmo and the desired / actual end-effector paths of one session."""
+
+    def __init__(self, target: Any, robot: Robot) -> None:
+        scene = target.scene
+        self.robot = robot
+        """The robot the scene shows."""
+        self._pos = robot.info.task_axes == ("x", "z")  # planar arm: move in x-z only
+        size = 0.3 * robot_extent(robot)[1]
+        self.goal = scene.add_icosphere("/arm/goal", radius=0.02, color=_C_GOAL)
+        """Red ball at the end-effector goal."""
+        self.desired = scene.add_line_segments(
+            "/arm/desired", _polyline(np.zeros((2, 3))), colors=_C_DESIRED, thickness=0.006
+        )
+        """Planned end-effector path (green)."""
+        self.actual = scene.add_line_segments(
+            "/arm/actual", _polyline(np.zeros((2, 3))), colors=_C_ACTUAL, thickness=0.005
+        )
+        """Where the end effector went (blue trail)."""
+        planar = len(robot.info.task_axes) < 6 or robot.nv < 6
+        self.gizmo = scene.add_transform_controls(
+            "/arm/gizmo",
+            scale=min(max(size, 0.12), 0.35),
+            active_axes=(True, not self._pos, True),
+            disable_rotations=planar,
+            disable_sliders=self._pos,
+            visible=False,
+        )
+        """Transform controls that set the end-effector goal (gizmo target mode)."""
+
+    def show_goal(self, p: np.ndarray) -> None:
+        """Move the goal marker to ``p`` [m]."""
+        p = np.asarray(p, dtype=float)
+        if p.shape == (3,) and np.all(np.isfinite(p)):
+            self.goal.position = p
+
+    def set_desired(self, points: np.ndarray | None) -> None:
+        """Draw the planned path through ``points`` [m] (None or empty: hide it)."""
+        if points is None or len(points) < 2 or not np.all(np.isfinite(points)):
+            self.desired.visible = False
+            return
+        self.desired.points = _polyline(points)
+        self.desired.visible = True
+
+    def set_trail(self, points: np.ndarray) -> None:
+        """Draw the end effector's trail through ``points`` [m]."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if len(pts) < 2:
+            self.actual.visible = False
+            return
+        self.actual.points = _polyline(pts)
+        self.actual.visible = True
+
+    def set_gizmo(self, visible: bool, p: np.ndarray | None = None, R: np.ndarray | None = None):
+        """Show or hide the gizmo, optionally placing it at (p [m], R)."""
+        if p is not None and np.all(np.isfinite(p)):
+            self.gizmo.position = tuple(float(x) for x in p)
+        if R is not None and np.all(np.isfinite(R)):
+            self.gizmo.wxyz = tuple(float(x) for x in _quat_wxyz(np.asarray(R)))
+        self.gizmo.visible = bool(visible)
+        self.goal.visible = not visible
+
+    def remove(self) -> None:
+        """Remove everything this scene added."""
+        for h in (self.goal, self.desired, self.actual, self.gizmo):
+            h.remove()
 
 
 class Player:

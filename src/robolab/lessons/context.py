@@ -17,7 +17,7 @@ from ..core.design import Gains
 from ..core.motor import Motor
 from ..core.specs import Spec
 
-__all__ = ["NAMES", "namespace"]
+__all__ = ["ARM_NAMES", "NAMES", "namespace"]
 
 _MOTOR = (
     "J_m",
@@ -45,6 +45,40 @@ _RESULT = (
     "final_value",
 )
 _INPUTS = ("controller", "gain_mode", "full", "saturation", "preset")
+ARM_NAMES: tuple[str, ...] = (
+    "robot",
+    "controller",
+    "structure",
+    "ct_mode",
+    "inverse",
+    "position_error",
+    "path",
+    "target_mode",
+    "payload_error",
+    "inertia_error",
+    "gear_ratio",
+    "Kp",
+    "Kd",
+    "max_error",
+    "final_error",
+    "rms_error",
+    "max_ee_error",
+    "final_ee_error",
+    "diverged",
+    "saturated",
+    "min_manipulability",
+    "near_singular",
+    "inertia_ratio",
+    "n_warnings",
+    "ok",
+)
+"""Names of the multi-joint studio's preview run, read as ``arm.<name>`` (see
+:func:`robolab.app.arm_model.compute_arm`): strings for the choices (controller
+"independent_joint" | "computed_torque" | "cartesian", ct_mode "inverse_dynamics" |
+"feedforward", inverse "sr" | "dls" | "pinv" | "inverse", position_error "p_d - p" |
+"theta_d - theta", path "quintic" | "line" | "step"), percentages for the model errors, the
+preview's tracking errors [rad, or m and rad under Cartesian control] and end-effector errors
+[m], and booleans."""
 
 NAMES: frozenset[str] = frozenset(
     [f"motor.{n}" for n in _MOTOR]
@@ -61,6 +95,7 @@ NAMES: frozenset[str] = frozenset(
         "result.n_warnings",
     ]
     + list(_INPUTS)
+    + [f"arm.{n}" for n in ARM_NAMES]
 )
 """Every dotted name a check may use."""
 
@@ -77,9 +112,19 @@ def namespace(
     spec: Spec | None = None,
     gains: Gains | None = None,
     analysis: Analysis | None = None,
+    arm: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Dotted name -> value for :data:`NAMES`; missing values are None."""
+    """Dotted name -> value for :data:`NAMES`; missing values are None.
+
+    ``arm`` holds the multi-joint studio's values by :data:`ARM_NAMES` (``ArmFrame.names``).
+    """
     ns: dict[str, Any] = dict.fromkeys(NAMES)
+    if arm is not None:
+        for n in ARM_NAMES:
+            v = arm.get(n)
+            if isinstance(v, float) and not math.isfinite(v):
+                v = None
+            ns[f"arm.{n}"] = v if v is None or isinstance(v, (bool, int, float, str)) else None
     for key in _INPUTS:
         if inputs is not None and key in inputs:
             v = inputs[key]

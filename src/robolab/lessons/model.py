@@ -40,6 +40,26 @@ SETTABLE: Mapping[str, type | tuple[type, ...]] = MappingProxyType(
         "L": (int, float),
         "K_t": (int, float),
         "K_b": (int, float),
+        # The multi-joint studio (robolab.app.arm_model): robot by catalogue name, choices by
+        # key or label, numbers in the panel's units (targets in degrees, or m if prismatic).
+        "robot": str,
+        "arm_controller": str,
+        "ij_structure": str,
+        "ct_mode": str,
+        "cart_inverse": str,
+        "position_error": str,
+        "target_mode": str,
+        "path": str,
+        "saturate": bool,
+        "payload_error_pct": (int, float),
+        "inertia_error_pct": (int, float),
+        "damping": (int, float),
+        "arm_overshoot_pct": (int, float),
+        "arm_settling_time": (int, float),
+        "gear_ratio": (int, float),
+        "move_time": (int, float),
+        "speed": (int, float),
+        **{f"target_{i}": (int, float) for i in range(1, 13)},
     }
 )
 """Studio inputs a lesson step may set, with their types (the studio's panel keys)."""

@@ -1,0 +1,345 @@
+"""The multi-joint robot's widgets: arm controller, targets, Play / Pause / Reset, live chart.
+
+:func:`build_arm_panels` lays them out for one robot inside two folders the studio made for
+them (``Panels.arm_folder`` in the Controller panel, ``Panels.motion_folder`` in the 3D arm
+panel) and returns the handles as :class:`ArmPanels`; it attaches no callbacks (the session
+does). Switching robots removes them (:meth:`ArmPanels.remove`) and builds them again: the
+joint sliders and the chart's series depend on the robot.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+import viser.uplot as vu
+
+from . import plots
+from .arm_model import (
+    ARM_CONTROLLERS,
+    CT_MODES,
+    INVERSE_CHOICES,
+    MAX_JOINTS,
+    PATHS,
+    POSITION_ERRORS,
+    TARGET_MODES,
+    canonical,
+    label_of,
+    target_key,
+    target_range,
+    target_unit,
+)
+from .panels import Echo, LogField
+
+if TYPE_CHECKING:
+    from ..arm import Robot
+
+__all__ = ["CHART_TITLE", "ArmPanels", "build_arm_panels", "chart_series"]
+
+CHART_TITLE = "Tracking error e(t)"
+"""Title of the arm's tracking-error chart."""
+
+_COLOURS = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+    "#393b79",
+    "#637939",
+)
+
+
+def chart_series(labels: tuple[str, ...]) -> tuple[vu.Series, ...]:
+    """uPlot series of the tracking-error chart: time, then one per error component."""
+    out = [vu.Series(label="t [s]")]
+    for i, lab in enumerate(labels):
+        out.append(vu.Series(label=lab, stroke=_COLOURS[i % len(_COLOURS)], width=1.5))
+    return tuple(out)
+
+
+def placeholder(labels: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    """Chart data before the first preview: two samples, no NaN."""
+    return (np.array([0.0, 1.0]), *(np.zeros(2) for _ in labels))
+
+
+@dataclass
+class ArmPanels:
+    """Handles of the arm widgets of one session (one robot)."""
+
+    robot: Robot
+    """The robot they were built for."""
+    inputs: dict[str, Any]
+    """Plain inputs by session key (dropdowns, sliders, checkbox, joint targets)."""
+    fields: dict[str, LogField]
+    """Text + log-slider inputs: arm_settling_time, gear_ratio."""
+    controller_readout: viser.GuiMarkdownHandle
+    """Law and gains."""
+    inertia_readout: viser.GuiMarkdownHandle
+    """Effective joint inertia table."""
+    inertia_live: viser.GuiMarkdownHandle
+    """Effective inertia at the current configuration (updated while the arm moves)."""
+    result: viser.GuiMarkdownHandle
+    """Preview results and warnings."""
+    live: viser.GuiMarkdownHandle
+    """Live readout: time, error, manipulability, singularity warning."""
+    play: viser.GuiButtonHandle
+    """Play / Pause."""
+    reset: viser.GuiButtonHandle
+    """Reset to home."""
+    chart: viser.GuiUplotHandle
+    """Tracking-error chart."""
+    chart_labels: tuple[str, ...]
+    """Series labels the chart was built with."""
+    handles: list[Any] = field(default_factory=list)
+    """Every handle built (removed together)."""
+
+    def remove(self) -> None:
+        """Remove every widget of these panels."""
+        for h in reversed(self.handles):
+            with contextlib.suppress(Exception):  # already gone with its folder
+                h.remove()
+        self.handles.clear()
+
+
+def build_arm_panels(
+    gui: viser.GuiApi,
+    echo: Echo,
+    values: dict[str, Any],
+    robot: Robot,
+    arm_folder: viser.GuiFolderHandle,
+    motion_folder: viser.GuiFolderHandle,
+    labels: tuple[str, ...],
+) -> ArmPanels:
+    """Lay out the arm widgets for ``robot`` with the initial ``values``."""
+    handles: list[Any] = []
+    inputs: dict[str, Any] = {}
+    fields: dict[str, LogField] = {}
+
+    def keep(h: Any) -> Any:
+        handles.append(h)
+        return h
+
+    def dropdown(key: str, label: str, choices: tuple[tuple[str, str], ...], hint: str) -> None:
+        opts = tuple(lab for _k, lab in choices)
+        try:
+            init = label_of(key, values.get(key))
+        except KeyError:
+            init = opts[0]
+        inputs[key] = keep(gui.add_dropdown(label, opts, initial_value=init, hint=hint))
+
+    def slider(key: str, label: str, lo: float, hi: float, step: float, hint: str, **kw) -> None:
+        v = values.get(key)
+        try:
+            init = float(v)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            init = lo
+        init = min(max(init, lo), hi) if math.isfinite(init) else lo
+        inputs[key] = keep(gui.add_slider(label, lo, hi, step, init, hint=hint, **kw))
+
+    def log_field(key: str, label: str, unit: str, exps: tuple[int, int], hint: str) -> None:
+        f = LogField(gui, key, label, unit, str(values.get(key)), exps, hint=hint, echo=echo)
+        keep(f.text)
+        keep(f.slider)
+        fields[key] = f
+
+    with arm_folder:
+        dropdown(
+            "arm_controller",
+            "Arm controller",
+            ARM_CONTROLLERS,
+            "Independent joint: one P/PD/PID loop per motor (176.4). Computed torque: cancel "
+            "the dynamics with the model (176.49-176.51). Cartesian: errors in task space "
+            "(176.52-176.54).",
+        )
+        ij = gui.add_dropdown(
+            "Joint loops",
+            ("P", "PD", "PID"),
+            initial_value=str(values.get("ij_structure", "PD")).upper()
+            if str(values.get("ij_structure", "PD")).upper() in ("P", "PD", "PID")
+            else "PD",
+            hint="Structure of every joint's loop, designed like the single joint of the "
+            "Design tab with J_l = D_ii(θ) (176.18-176.48).",
+        )
+        inputs["ij_structure"] = keep(ij)
+        dropdown(
+            "ct_mode",
+            "Computed-torque form",
+            CT_MODES,
+            "176.49 fed forward on the "
+            "desired path, or the inverse-dynamics law 176.50 with its error dynamics "
+            "176.51.",
+        )
+        dropdown(
+            "cart_inverse",
+            "Jacobian inverse",
+            INVERSE_CHOICES,
+            "J# of 176.53: the exact inverse needs a square, non-singular J; the others also "
+            "work for redundant arms and near singularities.",
+        )
+        slider(
+            "damping",
+            "Damping λ",
+            0.0,
+            0.5,
+            0.005,
+            "Damped least squares J^T (J J^T + λ² I)^-1; the SR inverse damps with up to λ "
+            "only near singularities.",
+        )
+        dropdown(
+            "position_error",
+            "Position error",
+            POSITION_ERRORS,
+            "The chapter prints e_p = θ_d − θ; the Cartesian error is p_d − p (errata).",
+        )
+        slider(
+            "payload_error_pct",
+            "Model error: payload [%]",
+            -90.0,
+            200.0,
+            1.0,
+            "How wrong the controller's model of the last link (the payload) is; the robot "
+            "keeps its true masses.",
+        )
+        slider(
+            "inertia_error_pct",
+            "Model error: all links [%]",
+            -90.0,
+            200.0,
+            1.0,
+            "How wrong the controller's masses and inertias of every link are.",
+        )
+        slider(
+            "arm_overshoot_pct",
+            "Error dynamics M_p [%]",
+            0.5,
+            40.0,
+            0.1,
+            "Overshoot of the desired error dynamics (176.13); K_P = ω_nd², K_D = 2 ζ_d ω_nd.",
+        )
+        log_field(
+            "arm_settling_time",
+            "Error dynamics t_s",
+            "s",
+            (-2, 1),
+            "2 % settling time of the desired error dynamics (176.14).",
+        )
+        log_field(
+            "gear_ratio",
+            "Gear ratio N",
+            "",
+            (0, 3),
+            "N = motor speed / link speed of every joint (r = 1/N). Rotor inertia N² J_m "
+            "dominates D_ii(θ) at high N; a low N lets the coupling hurt.",
+        )
+        inputs["saturate"] = keep(
+            gui.add_checkbox(
+                "Saturate at effort limits",
+                bool(values.get("saturate", True)),
+                hint="Clip each joint's torque at its URDF effort limit (off: unlimited).",
+            )
+        )
+        controller_readout = keep(gui.add_markdown(""))
+        inertia_folder = keep(gui.add_folder("Effective inertia", expand_by_default=False))
+        with inertia_folder:
+            inertia_readout = keep(gui.add_markdown(""))
+            inertia_live = keep(gui.add_markdown(""))
+    with motion_folder:
+        play = keep(gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY))
+        reset = keep(gui.add_button("Reset", icon=viser.Icon.REFRESH))
+        live = keep(gui.add_markdown(""))
+        chart = keep(
+            gui.add_uplot(
+                placeholder(labels),
+                chart_series(labels),
+                title=CHART_TITLE,
+                scales=plots.SCALES,
+                aspect=1.4,
+            )
+        )
+        slider(
+            "speed",
+            "Playback speed",
+            0.05,
+            2.0,
+            0.05,
+            "Simulated seconds per second: below 1 is slow motion (the simulation stays at 1 kHz).",
+        )
+        dropdown(
+            "target_mode",
+            "Target",
+            TARGET_MODES,
+            "Set the goal with one slider per joint, or drag the 3D gizmo at the end "
+            "effector (inverse kinematics finds the joint target).",
+        )
+        dropdown(
+            "path",
+            "Trajectory",
+            PATHS,
+            "Point to point: quintic in joint space (rest to rest). Straight line: the end "
+            "effector moves along a line in Cartesian space. Step: the set point jumps.",
+        )
+        slider("move_time", "Move time [s]", 0.2, 10.0, 0.1, "Duration of each move.")
+        for j in range(min(robot.nv, MAX_JOINTS)):
+            unit, _f = target_unit(robot, j)
+            lo, hi = target_range(robot, j)
+            step = 0.001 if unit == "m" else 0.5
+            slider(
+                target_key(j),
+                f"{robot.joint_names[j]} [{unit}]",
+                round(lo, 3),
+                round(hi, 3),
+                step,
+                f"Target of joint {robot.joint_names[j]!r} (limits of the URDF).",
+            )
+        result = keep(gui.add_markdown(""))
+    return ArmPanels(
+        robot=robot,
+        inputs=inputs,
+        fields=fields,
+        controller_readout=controller_readout,
+        inertia_readout=inertia_readout,
+        inertia_live=inertia_live,
+        result=result,
+        live=live,
+        play=play,
+        reset=reset,
+        chart=chart,
+        chart_labels=labels,
+        handles=handles,
+    )
+
+
+def apply_visibility(p: ArmPanels, values: dict[str, Any]) -> None:
+    """Show only the widgets of the chosen controller, inverse and target mode."""
+    try:
+        kind = canonical("arm_controller", values.get("arm_controller"))
+    except KeyError:
+        kind = ""
+    try:
+        inv = canonical("cart_inverse", values.get("cart_inverse"))
+    except KeyError:
+        inv = ""
+    try:
+        gizmo = canonical("target_mode", values.get("target_mode")) == "gizmo"
+    except KeyError:
+        gizmo = False
+    i = p.inputs
+    i["ij_structure"].visible = kind == "independent_joint"
+    i["ct_mode"].visible = kind == "computed_torque"
+    for k in ("cart_inverse", "position_error"):
+        i[k].visible = kind == "cartesian"
+    i["damping"].visible = kind == "cartesian" and inv in ("dls", "sr")
+    for k in ("payload_error_pct", "inertia_error_pct"):
+        i[k].visible = kind in ("computed_torque", "cartesian")
+    for j in range(min(p.robot.nv, MAX_JOINTS)):
+        i[target_key(j)].disabled = gizmo

@@ -1,0 +1,455 @@
+"""The live arm: one student's 1 kHz simulation, animated at ~30 frames per second.
+
+An :class:`ArmRunner` is a daemon thread per session that owns a
+:class:`robolab.arm.Simulator` (so the simulator, which is not thread-safe, has exactly one
+user). While playing, each tick (every 1/:data:`FPS` s) advances the simulation by the
+wall-clock time elapsed times the playback speed -- about 33 steps of 1 ms -- and hands a
+:class:`Tick` (the configuration, errors, end-effector position, manipulability) to a
+*sink*, which pushes it to the browser inside one ``atomic()`` block. The sink is the
+session's (:class:`robolab.app.session.Session`); tests may pass their own.
+
+Threads meet here: GUI callbacks and the session's worker call :meth:`submit`, :meth:`play`,
+:meth:`pause` and :meth:`reset` from other threads. They only store the newest request under
+the runner's condition and wake it; the runner applies them at its next tick, so a burst of
+slider events costs one re-plan, and a slow student cannot stall another one's animation
+(each runner has its own thread; nothing is shared but the read-only robot model).
+
+A new plan re-plans the move from wherever the arm is (position and velocity kept), in a new
+simulator (the controller kind, drives or reference may all change). Reset puts the arm at
+the plan's start (home) with time 0: Play then runs exactly the preview of
+:func:`robolab.app.arm_model.compute_arm`. Divergence (``Trajectory.failure``) stops the
+animation with the simulator's message; only Reset continues.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .arm_model import ArmPlan, build_reference, error_labels
+
+__all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
+
+_log = logging.getLogger("robolab.app")
+
+FPS = 30.0
+"""Animation frames per second pushed while playing."""
+MAX_STEPS_PER_TICK = 200
+"""Simulation steps per tick at most: an overloaded machine slows the arm down instead of
+falling ever further behind."""
+PLOT_EVERY = 10
+"""Simulation steps per sample of the tracking-error chart (10 ms)."""
+PLOT_WINDOW = 8.0
+"""Seconds of tracking error kept in the chart."""
+TRAIL_EVERY = 30
+"""Simulation steps per point of the end-effector trail."""
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What one animation frame shows."""
+
+    t: float
+    """Simulated time since Reset [s]."""
+    theta: np.ndarray
+    """Joint coordinates [rad or m]."""
+    error: np.ndarray
+    """Latest tracking error (joint [rad] or Cartesian [m, rad])."""
+    ee: np.ndarray
+    """End-effector position [m]."""
+    manipulability: float
+    """Manipulability of the task Jacobian at theta."""
+    near_singular: bool
+    """True below the robot's singularity warning level."""
+    playing: bool
+    """Whether the animation runs."""
+    chart: tuple[np.ndarray, ...] | None = None
+    """New tracking-error chart data (t, e_1, ...) when it changed this tick, else None."""
+    trail: np.ndarray | None = None
+    """New end-effector trail points when it changed this tick, else None."""
+    warnings: tuple[str, ...] = ()
+    """New warnings of the simulation since the last tick."""
+    failure: str = ""
+    """The divergence message once the run failed (the animation has stopped)."""
+    labels: tuple[str, ...] = ()
+    """Labels of the error columns of :attr:`chart`."""
+    desired: np.ndarray | None = None
+    """New planned end-effector path when a plan was applied this tick, else None."""
+    effective_inertia: np.ndarray | None = field(default=None, repr=False)
+    """D_ii(theta) + N^2 J_m per joint [kg m^2] (every few ticks), else None."""
+
+
+class Sink(Protocol):
+    """Where ticks go (the session implements it)."""
+
+    def push_tick(self, tick: Tick) -> None:
+        """Show one frame (called on the runner's thread)."""
+
+
+class ArmRunner:
+    """A session's live arm simulation thread (see the module docstring)."""
+
+    def __init__(self, sink: Sink, *, name: str = "robolab-arm") -> None:
+        self._sink = sink
+        self._cond = threading.Condition()
+        self._plan: ArmPlan | None = None
+        self._pending_plan: ArmPlan | None = None
+        self._pending_reset = False
+        self._playing = False
+        self._closed = False
+        self._failure = ""
+        self._sim: Any = None
+        self._t_base = 0.0
+        self._fresh = True
+        self._frames = 0
+        self._ticks_since_inertia = 0
+        self._chart_t: list[float] = []
+        self._chart_e: list[np.ndarray] = []
+        self._labels: tuple[str, ...] = ()
+        self._trail: list[np.ndarray] = []
+        self._pending_warnings: list[str] = []
+        self._desired: np.ndarray | None = None
+        self.internal_errors: list[str] = []
+        """Unexpected exceptions on the runner thread (a bug; the session shows them)."""
+        self.on_state: Callable[[bool, str], None] | None = None
+        """Called with (playing, failure) when either changes (for button labels)."""
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    # -- state ----------------------------------------------------------------------------
+
+    @property
+    def frames(self) -> int:
+        """Animation frames pushed so far."""
+        with self._cond:
+            return self._frames
+
+    @property
+    def playing(self) -> bool:
+        """Whether the animation runs."""
+        with self._cond:
+            return self._playing
+
+    @property
+    def failure(self) -> str:
+        """The divergence message, or empty."""
+        with self._cond:
+            return self._failure
+
+    @property
+    def fresh(self) -> bool:
+        """True after Reset until the first simulated step (the chart shows the preview)."""
+        with self._cond:
+            return self._fresh
+
+    @property
+    def plan(self) -> ArmPlan | None:
+        """The plan in force (the newest submitted once applied)."""
+        with self._cond:
+            return self._pending_plan or self._plan
+
+    @property
+    def alive(self) -> bool:
+        """Whether the runner thread runs."""
+        return self._thread.is_alive()
+
+    def idle(self, timeout: float = 10.0) -> bool:
+        """Block until no plan or reset is pending (or closed); False on timeout."""
+        with self._cond:
+            return self._cond.wait_for(
+                lambda: self._closed or (self._pending_plan is None and not self._pending_reset),
+                timeout,
+            )
+
+    def wait_frames(self, n: int, timeout: float = 30.0) -> bool:
+        """Block until at least ``n`` frames were pushed in total; False on timeout."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._closed or self._frames >= n, timeout)
+
+    # -- requests (any thread) ------------------------------------------------------------
+
+    def submit(self, plan: ArmPlan) -> None:
+        """Follow ``plan`` from the next tick on (re-planned from the current state)."""
+        with self._cond:
+            if self._closed:
+                return
+            self._pending_plan = plan
+            self._cond.notify_all()
+
+    def play(self) -> bool:
+        """Start the animation; False when it cannot run (no plan, failed: Reset first)."""
+        with self._cond:
+            if self._closed or self._failure or (self._plan is None and not self._pending_plan):
+                return False
+            changed = not self._playing
+            self._playing = True
+            self._cond.notify_all()
+        if changed:
+            self._state_changed()
+        return True
+
+    def pause(self) -> None:
+        """Stop the animation (the arm stays where it is)."""
+        with self._cond:
+            changed = self._playing
+            self._playing = False
+            self._cond.notify_all()
+        if changed:
+            self._state_changed()
+
+    def toggle(self) -> bool:
+        """Play if paused, pause if playing; returns the new state."""
+        if self.playing:
+            self.pause()
+            return False
+        return self.play()
+
+    def reset(self) -> None:
+        """Back to the start (home), time 0, paused; clears a divergence."""
+        with self._cond:
+            self._pending_reset = True
+            was = self._playing
+            self._playing = False
+            self._cond.notify_all()
+        if was:
+            self._state_changed()
+
+    def close(self) -> None:
+        """Stop the thread (the tab closed). Idempotent."""
+        with self._cond:
+            self._closed = True
+            self._playing = False
+            self._cond.notify_all()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(2.0)
+
+    def _state_changed(self) -> None:
+        cb = self.on_state
+        if cb is not None:
+            try:
+                cb(self.playing, self.failure)
+            except Exception as exc:  # the page may be gone
+                _log.debug("robolab arm: state callback failed: %s", exc)
+
+    # -- thread ---------------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        period = 1.0 / FPS
+        last = time.monotonic()
+        carry = 0.0
+        while True:
+            with self._cond:
+                if not self._playing:
+                    self._cond.wait_for(
+                        lambda: (
+                            self._closed
+                            or self._playing
+                            or self._pending_plan is not None
+                            or self._pending_reset
+                        )
+                    )
+                    last = time.monotonic()
+                    carry = 0.0
+                else:
+                    left = period - (time.monotonic() - last)
+                    if left > 0:
+                        self._cond.wait(left)
+                if self._closed:
+                    self._cond.notify_all()
+                    return
+                plan = self._pending_plan
+                reset = self._pending_reset
+                self._pending_plan = None
+                self._pending_reset = False
+                playing = self._playing
+            try:
+                tick = self._step(plan, reset, playing, time.monotonic() - last, carry)
+                now = time.monotonic()
+                if playing:
+                    carry = tick[1]
+                    last = now
+                if tick[0] is not None:
+                    self._sink.push_tick(tick[0])
+            except Exception as exc:
+                import traceback
+
+                self.internal_errors.append("".join(traceback.format_exception(exc)))
+                _log.error("robolab arm runner: internal error: %s", exc)
+                with self._cond:
+                    self._playing = False
+                    self._failure = f"internal error: {exc} (please report it)"
+                self._state_changed()
+            with self._cond:
+                self._frames += 1
+                self._cond.notify_all()
+
+    def _new_sim(self, plan: ArmPlan, theta: np.ndarray, v: np.ndarray | None) -> None:
+        from ..arm import Simulator
+
+        ref = build_reference(plan, theta, 0.0)
+        self._sim = Simulator(
+            plan.robot,
+            plan.controller,
+            ref,
+            drives=plan.drives,
+            theta0=theta,
+            v0=v,
+        )
+        self._labels = error_labels(plan.kind, self._sim.law.labels)
+        from ..arm import ee_path
+
+        self._desired = ee_path(plan.robot, ref, np.linspace(0.0, plan.move_time, 60))
+
+    def _step(
+        self, plan: ArmPlan | None, reset: bool, playing: bool, elapsed: float, carry: float
+    ) -> tuple[Tick | None, float]:
+        chart_changed = False
+        if plan is not None:
+            old = self._plan
+            self._plan = plan
+            if self._sim is None or old is None or old.robot is not plan.robot or reset:
+                reset = True
+            elif not self._failure:
+                if _same_motion(old, plan):
+                    pass  # only the playback speed changed
+                else:
+                    st = self._sim.state
+                    self._t_base += self._sim.t
+                    self._new_sim(plan, st.q, st.qd)
+        if reset and self._plan is not None:
+            self._t_base = 0.0
+            self._new_sim(self._plan, self._plan.start.copy(), None)
+            with self._cond:
+                had_failure = bool(self._failure)
+                self._failure = ""
+                self._fresh = True
+            self._chart_t, self._chart_e, self._trail = [], [], []
+            chart_changed = True
+            if had_failure:
+                self._state_changed()
+        if self._sim is None or self._plan is None:
+            return None, 0.0
+        sim = self._sim
+        plan_now = self._plan
+        new_carry = carry
+        failure = ""
+        if playing and not self._failure:
+            want = elapsed * plan_now.speed / sim.dt + carry
+            n = int(min(max(want, 0.0), MAX_STEPS_PER_TICK))
+            new_carry = min(want - n, 1.0) if n < MAX_STEPS_PER_TICK else 0.0
+            if n > 0:
+                chunk = sim.step(n)
+                with self._cond:
+                    self._fresh = False
+                self._pending_warnings += list(chunk.warnings)
+                self._record(chunk)
+                chart_changed = True
+                if chunk.failure is not None:
+                    failure = str(chunk.failure)
+                    with self._cond:
+                        self._failure = failure
+                        self._playing = False
+                    self._state_changed()
+        st = sim.state
+        if st.manipulability is not None:
+            w = float(st.manipulability)
+        else:
+            from .arm_model import manipulability_along
+
+            w = float(manipulability_along(plan_now.robot, st.q[None])[0])
+        thr = plan_now.robot.info.singularity_warning
+        self._ticks_since_inertia += 1
+        inertia = None
+        if self._ticks_since_inertia >= 6 or reset or plan is not None:
+            from ..arm import effective_inertia
+
+            self._ticks_since_inertia = 0
+            if np.all(np.isfinite(st.q)):
+                inertia = effective_inertia(plan_now.robot, st.q, plan_now.drives)
+        warnings = tuple(self._pending_warnings)
+        self._pending_warnings = []
+        desired, self._desired = self._desired, None
+        chart = self._chart() if chart_changed and not self._fresh_now() else None
+        tick = Tick(
+            t=self._t_base + sim.t,
+            theta=st.q,
+            error=st.error,
+            ee=st.ee_position,
+            manipulability=w,
+            near_singular=w < thr,
+            playing=self.playing,
+            chart=chart,
+            trail=np.array(self._trail) if chart_changed else None,
+            warnings=warnings,
+            failure=failure or self.failure,
+            labels=self._labels,
+            desired=desired,
+            effective_inertia=inertia,
+        )
+        return tick, new_carry
+
+    def _fresh_now(self) -> bool:
+        with self._cond:
+            return self._fresh
+
+    def _record(self, chunk: Any) -> None:
+        n = len(chunk)
+        if n == 0:
+            return
+        t0 = self._t_base
+        k0 = round(float(chunk.t[0]) / chunk.dt)
+        # Keep samples on a fixed 10 ms grid (every PLOT_EVERY-th simulation step).
+        first = (-k0) % PLOT_EVERY
+        for i in range(first, n, PLOT_EVERY):
+            self._chart_t.append(t0 + float(chunk.t[i]))
+            self._chart_e.append(np.asarray(chunk.errors[i], dtype=float))
+        cut = self._chart_t[-1] - PLOT_WINDOW if self._chart_t else 0.0
+        drop = 0
+        while drop < len(self._chart_t) and self._chart_t[drop] < cut:
+            drop += 1
+        if drop:
+            del self._chart_t[:drop]
+            del self._chart_e[:drop]
+        first = (-k0) % TRAIL_EVERY
+        if first < n:
+            from .arm_model import _ee
+
+            robot = self._plan.robot  # type: ignore[union-attr]
+            for i in range(first, n, TRAIL_EVERY):
+                if np.all(np.isfinite(chunk.q[i])):
+                    self._trail.append(_ee(robot, chunk.q[i])[0])
+            from .scene import TRAIL_POINTS
+
+            if len(self._trail) > TRAIL_POINTS:
+                del self._trail[: len(self._trail) - TRAIL_POINTS]
+
+    def _chart(self) -> tuple[np.ndarray, ...] | None:
+        if len(self._chart_t) < 3:
+            return None
+        t = np.array(self._chart_t)
+        E = np.array(self._chart_e)
+        if E.ndim != 2:
+            return None
+        cols = [t] + [np.where(np.isfinite(E[:, c]), E[:, c], 0.0) for c in range(E.shape[1])]
+        return tuple(cols)
+
+
+def _same_motion(a: ArmPlan, b: ArmPlan) -> bool:
+    """Whether two plans differ at most in the playback speed."""
+    return (
+        a.robot is b.robot
+        and a.kind == b.kind
+        and a.controller == b.controller
+        and a.drives == b.drives
+        and a.path == b.path
+        and a.move_time == b.move_time
+        and np.array_equal(a.theta_goal, b.theta_goal)
+        and np.array_equal(a.p_goal, b.p_goal)
+        and np.array_equal(a.R_goal, b.R_goal)
+    )
