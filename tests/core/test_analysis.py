@@ -253,3 +253,54 @@ def test_unknown_option_is_a_type_error():
     """Options are keyword-only and checked by name."""
     with pytest.raises(TypeError):
         analyze(WORKED, PID, samples=10)  # type: ignore[call-arg]
+
+
+# -- robustness ------------------------------------------------------------------------------
+
+
+@st.composite
+def any_system(draw):
+    """Plants and motors over the whole range the constructors accept, or close to it."""
+    if draw(st.booleans()):
+        return Plant(K_m=draw(decade(1e-6, 1e6)), T_m=draw(decade(1e-6, 1e6)))
+    return Motor(
+        J_m=draw(decade(1e-8, 1e2)),
+        J_l=draw(st.one_of(st.just(0.0), decade(1e-8, 1e2))),
+        r=draw(st.floats(1e-3, 1.0)),
+        B=draw(st.one_of(st.just(0.0), decade(1e-8, 10.0))),
+        R=draw(decade(1e-3, 1e3)),
+        L=draw(st.one_of(st.just(0.0), decade(1e-8, 1.0))),
+        K_t=draw(decade(1e-3, 10.0)),
+        K_b=draw(decade(1e-3, 10.0)),
+    )
+
+
+signed_gain = st.one_of(st.just(0.0), decade(1e-6, 1e6), decade(1e-6, 1e6).map(lambda x: -x))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    system=any_system(),
+    kind=st.sampled_from(["P", "PD", "PID"]),
+    kp=signed_gain,
+    kd=signed_gain,
+    ki=signed_gain,
+    full=st.booleans(),
+)
+def test_never_crashes(system, kind, kp, kd, ki, full):
+    """Any valid loop, stable or not, gives an Analysis (finite arrays) or a RobolabError,
+    and numpy never warns (no silent overflow, no discarded imaginary parts)."""
+    import warnings
+
+    g = Gains(kp, kd if kind != "P" else 0.0, ki if kind == "PID" else 0.0, controller=kind)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            a = analyze(system, g, full=full)
+        except robolab.RobolabError:
+            return
+    assert np.isfinite(a.t).all() and np.isfinite(a.y).all()
+    assert np.isfinite(a.voltage.e).all() and np.isfinite(a.disturbance.y).all()
+    assert np.isfinite(a.locus.roots).all()
+    if a.stable:
+        assert math.isfinite(a.metrics.final_value) and math.isfinite(a.metrics.overshoot)

@@ -7,6 +7,8 @@ import math
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from robolab import Gains, Motor, ParameterError, Plant, SimulationError, Spec, design
@@ -108,7 +110,7 @@ def _ode(plant: Plant, gains: Gains, v_max: float, step: float):
 @pytest.mark.parametrize("gains", [Gains(Kp=8.0), PD, PID])
 def test_against_radau(gains):
     """The piecewise-exact stepping agrees with scipy's Radau integration of the clipped ODE
-    (switching instants are located to one sample: 1e-3 of the step)."""
+    (switching instants are located to one sample; measured ~1e-6 of the step)."""
     s = simulate_saturated(WORKED, gains, v_max=6.0, step=1.0, kick="drop", n_samples=4000)
     sol = solve_ivp(
         _ode(WORKED, gains, 6.0, 1.0),
@@ -121,7 +123,7 @@ def test_against_radau(gains):
         max_step=s.t[1],
     )
     assert sol.success
-    assert np.abs(s.theta - sol.y[0]).max() <= 1e-3
+    assert np.abs(s.theta - sol.y[0]).max() <= 1e-5
 
 
 def test_stiff_motor_runs_in_few_steps():
@@ -161,3 +163,28 @@ def test_bad_options(kwargs, message):
     with pytest.raises(ParameterError) as info:
         simulate_saturated(WORKED, PID, **kwargs)
     assert str(info.value) == message
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    kind=st.sampled_from(["P", "PD", "PID"]),
+    kp=st.floats(-100.0, 1e4),
+    kd=st.floats(-1.0, 10.0),
+    ki=st.floats(-100.0, 1e4),
+    v_max=st.floats(0.01, 1e6),
+    step=st.floats(-100.0, 100.0),
+    anti_windup=st.booleans(),
+    kick=st.sampled_from(["area", "drop"]),
+    motor=st.booleans(),
+)
+def test_saturated_never_crashes(kind, kp, kd, ki, v_max, step, anti_windup, kick, motor):
+    """Any loop and limit: a finite response inside +/- v_max, or a SimulationError."""
+    g = Gains(kp, kd if kind != "P" else 0.0, ki if kind == "PID" else 0.0, controller=kind)
+    system = CTMS if motor else WORKED
+    try:
+        s = simulate_saturated(
+            system, g, v_max=v_max, step=step, anti_windup=anti_windup, kick=kick, n_samples=200
+        )
+    except SimulationError:
+        return
+    assert np.isfinite(s.theta).all() and np.abs(s.e_m).max() <= v_max

@@ -200,7 +200,6 @@ def analyze(
         )
 
     locus = root_locus(num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zeros)
-    loop = loop_model(model, gains)
 
     # -- time grid ----------------------------------------------------------------------
     if t_final is None:
@@ -208,8 +207,8 @@ def analyze(
         if stable:
             responses.append((dnum, d_final))
         times, cap = choose_t_final(poles, char, responses, n)
-        t_ref = times[0]
-        t_dist = times[1] if stable else t_ref
+        t_ref = min(times[0], T_FINAL_MAX)
+        t_dist = min(times[1], T_FINAL_MAX) if stable else t_ref
         auto = True
     else:
         t_ref = t_dist = float(t_final)
@@ -235,6 +234,7 @@ def analyze(
             k = 3 if with_dist else 2
             rows = modal_eval(poles, coeffs[:k], finals[:k], t)
         else:
+            loop = loop_model(model, gains)
             sim = simulate(loop, tf, n, ("ref", "dist") if with_dist else ("ref",))
             nx = loop.a.shape[0]
             xs = sim[:nx, :, 0]
@@ -270,7 +270,7 @@ def analyze(
             elif ts < 0.3 * t_ref:
                 retry = max(1.5 * ts, 1e-3 * t_ref)
             if retry is not None:
-                t_ref = retry
+                t_ref = min(retry, T_FINAL_MAX)
                 if shared:
                     t_dist = t_ref
                 t, rows = responses(t_ref, shared)
@@ -306,7 +306,7 @@ def analyze(
             rows_d = modal_eval(poles, coeffs[2:3], finals[2:3], td)
             yd, dyd = rows_d[0], rows_d[1]
         else:
-            simd = simulate(loop, t_dist, n, ("dist",))
+            simd = simulate(loop_model(model, gains), t_dist, n, ("dist",))
             yd, dyd = simd[0, :, 0], simd[1, :, 0]
         _finite("disturbance response", np.stack([yd, dyd]))
     sign = 1.0 if yd.max() >= -yd.min() else -1.0

@@ -33,6 +33,7 @@ __all__ = [
     "match_t",
     "poly_roots",
     "root_locus",
+    "rootlist",
     "roots",
     "roots_t",
 ]
@@ -127,9 +128,17 @@ def pmul(p: Poly, q: Poly) -> Poly:
 def padd(p: Poly, q: Poly, beta: float = 1.0) -> Poly:
     """p + beta q, trimmed."""
     n = max(len(p), len(q))
-    pp = (0.0,) * (n - len(p)) + tuple(p)
-    qq = (0.0,) * (n - len(q)) + tuple(q)
-    return ptrim(a + beta * b for a, b in zip(pp, qq, strict=True))
+    out = [0.0] * n
+    o = n - len(p)
+    for i, a in enumerate(p):
+        out[o + i] = a
+    o = n - len(q)
+    for i, b in enumerate(q):
+        out[o + i] += beta * b
+    i = 0
+    while i < n and out[i] == 0.0:
+        i += 1
+    return tuple(out[i:])
 
 
 def pder(p: Poly) -> Poly:
@@ -194,24 +203,29 @@ def _roots_small(p: Poly) -> list[complex]:
     return [complex(r), *_roots_small((1.0, q1, q0))]
 
 
+def rootlist(p: Poly) -> list[complex]:
+    """Roots of a trimmed polynomial tuple as Python complex numbers (see :func:`roots`)."""
+    n = len(p)
+    n_zero = 0
+    while n - n_zero > 1 and p[n - 1 - n_zero] == 0.0:
+        n_zero += 1
+    q = p[: n - n_zero]
+    if len(q) <= 1:
+        rest: list[complex] = []
+    elif len(q) <= 4:
+        rest = _roots_small(q)
+    else:
+        rest = np.roots(q).astype(complex).tolist()
+    return rest + [0j] * n_zero
+
+
 def roots(p) -> np.ndarray:
     """Roots of one real polynomial ``p`` (highest power first) as a complex array.
 
     Exact roots at 0 (trailing zero coefficients) come out exactly; degrees 1-3 use the
     closed forms of :func:`poly_roots` in pure Python, higher degrees ``np.roots``.
     """
-    q = list(ptrim(p))
-    n_zero = 0
-    while len(q) > 1 and q[-1] == 0.0:
-        q.pop()
-        n_zero += 1
-    if len(q) <= 1:
-        rest: list[complex] = []
-    elif len(q) <= 4:
-        rest = _roots_small(tuple(q))
-    else:
-        rest = list(np.roots(q).astype(complex))
-    return np.array(rest + [0j] * n_zero, dtype=complex)
+    return np.array(rootlist(ptrim(p)), dtype=complex)
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,7 +246,8 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     t = -0.5 * (b1 + np.copysign(sq, b1))
     half = -0.5 * b1
     re1 = np.where(real, t, half)
-    re2 = np.where(real, b2 / t, half)
+    # t = 0 only for b1 = b2 = 0: a double root at 0 (b2 / t would be 0/0)
+    re2 = np.where(real & (t != 0.0), b2 / t, half)
     im = np.where(real, 0.0, 0.5 * sq)
     return re1, re2, im
 
@@ -305,7 +320,8 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.
         np.abs(q1 - r - a) / (np.abs(a) + np.abs(r) + np.abs(q1)),
         np.abs(rq0 + c) / (np.abs(c) + np.abs(rq0)),
     )
-    return out, err
+    # a non-finite root anywhere (0 * nan = nan) sends the row to the fallback too
+    return out, err + 0.0 * (re1 + re2 + im)
 
 
 def _companion_roots(b: np.ndarray) -> np.ndarray:
@@ -315,7 +331,8 @@ def _companion_roots(b: np.ndarray) -> np.ndarray:
     comp[:, 0, :] = -b
     if d > 1:
         comp[:, np.arange(1, d), np.arange(d - 1)] = 1.0
-    return np.linalg.eigvals(comp)
+    # eigvals returns a real array when every root is real: keep the complex dtype
+    return np.linalg.eigvals(comp).astype(complex, copy=False)
 
 
 def roots_t(at: np.ndarray) -> np.ndarray:
@@ -466,6 +483,13 @@ def match_branches(r: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
+def _trimmed(p) -> Poly:
+    """``p`` unchanged if it is already a trimmed tuple of floats, else :func:`ptrim` of it."""
+    if type(p) is tuple and (not p or p[0] != 0.0):
+        return p
+    return ptrim(p)
+
+
 def _gain_at(num: Poly, den: Poly, s: complex) -> complex:
     """k such that D(s) + k N(s) = 0."""
     nv = pval(num, s)
@@ -487,14 +511,14 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
     1/T_m)) (errata, PD locus row). A candidate on a multiple open-loop pole (k = 0) is a
     branch start, not a break point.
     """
-    num, den = ptrim(num), ptrim(den)
+    num, den = _trimmed(num), _trimmed(den)
     if not num:
         return []
     q = padd(pmul(num, pder(den)), pmul(pder(num), den), -1.0)
-    pl = [complex(p) for p in (roots(den) if poles is None else poles)]
+    pl = rootlist(den) if poles is None else [complex(p) for p in poles]
     scale = max([1.0] + [abs(p) for p in pl])
     out: list[tuple[float, complex]] = []
-    for s in roots(q).tolist():
+    for s in rootlist(q):
         if not (math.isfinite(s.real) and math.isfinite(s.imag)):
             continue
         if any(abs(s - p) <= 1e-7 * (abs(p) + scale) for p in pl):
@@ -535,7 +559,7 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     and the candidates are w = 0 and w = sqrt(u) for the real roots u >= 0 of G. Each with
     a real positive k = -D(jw)/N(jw) is a crossing (the Routh-Hurwitz stability boundary).
     """
-    num, den = ptrim(num), ptrim(den)
+    num, den = _trimmed(num), _trimmed(den)
     if not num:
         return []
     dr, di = _re_im(den)
@@ -543,13 +567,13 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     f = padd(pmul(di, nr), pmul(dr, ni), -1.0)
     if not f:
         return []
-    pl = [complex(p) for p in (roots(den) if poles is None else poles)]
+    pl = rootlist(den) if poles is None else [complex(p) for p in poles]
     scale = max([1.0] + [abs(p) for p in pl])
     # F is odd: F(w) = w G(w^2); G's coefficients are every other one of F / w
     deg = len(f) - 1
     g = tuple(c for i, c in enumerate(f) if (deg - i) % 2 == 1)
     cands = [0.0]
-    for u in roots(g).tolist():
+    for u in rootlist(g):
         if abs(u.imag) <= 1e-7 * (abs(u) + scale * scale) and u.real >= -1e-12 * scale * scale:
             cands.append(math.sqrt(max(u.real, 0.0)))
     out: list[tuple[float, float]] = []
@@ -566,7 +590,7 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
 
 def asymptotes(num, den) -> Asymptotes | None:
     """Centroid (sum p - sum z)/(n - m) and angles (2q+1) pi/(n - m) of the far branches."""
-    num, den = ptrim(num), ptrim(den)
+    num, den = _trimmed(num), _trimmed(den)
     n, m = len(den) - 1, len(num) - 1
     if not num or n <= m:
         return None
@@ -679,7 +703,7 @@ def root_locus(
     k = 1 rows agree exactly with the values reported elsewhere.
     """
     n_gains = check_n_gains(n_gains)
-    num, den = ptrim(num), ptrim(den)
+    num, den = _trimmed(num), _trimmed(den)
     if len(den) < 2:
         raise AnalysisError("the loop K(s) G(s) has no poles: there is no root locus to draw")
     n = len(den) - 1
@@ -688,16 +712,16 @@ def root_locus(
             "the loop K(s) G(s) must have more poles than zeros for a root locus "
             f"(got {n} poles and {len(num) - 1} zeros)"
         )
-    poles = roots(den) if open_loop_poles is None else np.asarray(open_loop_poles, complex)
-    zeros = roots(num) if open_loop_zeros is None else np.asarray(open_loop_zeros, complex)
-    order0 = np.lexsort((poles.imag, poles.real))
-    poles = poles[order0]
+    pl = rootlist(den) if open_loop_poles is None else [complex(p) for p in open_loop_poles]
+    zl = rootlist(num) if open_loop_zeros is None else [complex(z) for z in open_loop_zeros]
+    pl.sort(key=lambda z: (z.real, z.imag))
+    poles = np.array(pl, dtype=complex)
     if not num:
         # no feedback at all: every gain leaves the poles where they are
         return Locus(
             gains=np.array([0.0, 1.0]),
             roots=np.tile(poles, (2, 1)),
-            open_loop_poles=tuple(complex(p) for p in poles),
+            open_loop_poles=tuple(pl),
             open_loop_zeros=(),
             asymptotes=None,
             breakaway=(),
@@ -705,8 +729,6 @@ def root_locus(
             breakaway_gains=(),
             design_index=1,
         )
-    pl = poles.tolist()
-    zl = zeros.tolist()
     brk = breakaway_points(num, den, pl)
     crs = crossings(num, den, pl)
     scale = max([abs(z) for z in (*pl, *zl) if z != 0] or [1.0])

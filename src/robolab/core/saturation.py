@@ -46,6 +46,9 @@ V_MAX_LIMIT = 1e12
 STEP_LIMIT = 1e6
 """Largest step amplitude accepted [rad]."""
 
+T_FINAL_MAX = 1e9
+"""Largest final time [s] (as analyze())."""
+
 _DIVERGED = 1e9  # |theta| beyond this many step amplitudes (plus 1 rad) counts as divergence
 
 
@@ -152,8 +155,8 @@ def simulate_saturated(
             poles = roots(char)
             (t_lin,), _ = choose_t_final(poles, char, [(num, 1.0)], int(n_samples))
             km = system.K_m if isinstance(system, Plant) else system.plant().K_m
-            t_final = t_lin + 1.5 * abs(step) / (km * v_max)
-        t_final = check_number("t_final", t_final, unit="s", high=1e9)
+            t_final = min(t_lin + 1.5 * abs(step) / (km * v_max), T_FINAL_MAX)
+        t_final = check_number("t_final", t_final, unit="s", high=T_FINAL_MAX)
         grid = np.linspace(0.0, t_final, int(n_samples))
 
     kp, kd, ki = gains.Kp, gains.Kd, gains.Ki
@@ -258,15 +261,21 @@ def simulate_saturated(
     theta, e_m, sat = run(grid)
     if t is None and t_final_given is None:
         # the default grid grows until the response has settled (2 % band, amplifier out of
-        # its limit) over the last fifth of the plot, or gives up after 6 doublings
+        # its limit) over the last fifth of the plot, for at most 6 doublings
+        band = SETTLING_BAND * abs(step)
+        tail = slice(int(0.8 * grid.size), None)
+
+        def settled() -> bool:
+            return step == 0.0 or (
+                bool(np.abs(theta[tail] - step).max() < band) and not sat[tail].any()
+            )
+
         for _ in range(6):
-            tail = slice(int(0.8 * grid.size), None)
-            band = SETTLING_BAND * max(abs(step), 1e-300)
-            if step == 0.0 or (np.abs(theta[tail] - step).max() < band and not sat[tail].any()):
+            if settled() or grid[-1] >= T_FINAL_MAX:
                 break
-            grid = np.linspace(0.0, 2.0 * float(grid[-1]), grid.size)
+            grid = np.linspace(0.0, min(2.0 * float(grid[-1]), T_FINAL_MAX), grid.size)
             theta, e_m, sat = run(grid)
-        else:
+        if not settled():
             warnings.append(f"the saturated response has not settled by t = {grid[-1]:.4g} s")
 
     return SaturatedResponse(
