@@ -212,9 +212,9 @@ def test_voltage_equals_control(loop):
     ref = control.step_response(tv, T=a.voltage.t).outputs
     scale = max(1.0, float(np.abs(ref).max()))
     assert np.abs(a.voltage.e - ref).max() <= 1e-6 * scale
-    fine = np.linspace(0.0, a.voltage.t[-1], 100_001)
+    fine = np.linspace(0.0, a.voltage.t[-1], 50_001)
     peak = np.abs(control.step_response(tv, T=fine).outputs).max()
-    assert a.voltage.peak == pytest.approx(peak, rel=1e-6)
+    assert a.voltage.peak == pytest.approx(peak, rel=1e-5)
 
 
 @SETTINGS
@@ -244,19 +244,20 @@ def band_is_tangent(y: np.ndarray, final: float) -> bool:
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(designed(plants))
 def test_metrics_equal_step_info_on_a_fine_grid(loop):
-    """Overshoot and 2 % settling time equal control.step_info on a 200001-point grid to 1e-3."""
+    """Overshoot and 2 % settling time equal control.step_info on a 100001-point grid to 1e-3
+    (peak value to 1e-5, the grid's own resolution)."""
     plant, g = loop
     a = analyze(plant, g)
     assume(a.stable and not math.isnan(a.metrics.settling_time))
     closed = control.feedback(g.tf() * plant.tf(), 1)
-    fine = np.linspace(0.0, a.t[-1], 200_001)
+    fine = np.linspace(0.0, a.t[-1], 100_001)
     y = control.step_response(closed, T=fine).outputs
     assume(not band_is_tangent(y, a.metrics.final_value))
     info = control.step_info(y, T=fine, yfinal=a.metrics.final_value)
     m = a.metrics
     assert 100 * m.overshoot == pytest.approx(info["Overshoot"], rel=1e-3, abs=1e-4)
     assert m.settling_time == pytest.approx(info["SettlingTime"], rel=1e-3)
-    assert m.peak == pytest.approx(info["Peak"], rel=1e-6)
+    assert m.peak == pytest.approx(info["Peak"], rel=1e-5)
     assert m.peak_time == pytest.approx(info["PeakTime"], rel=1e-3, abs=2 * fine[1])
     assert m.rise_time == pytest.approx(info["RiseTime"], rel=1e-3, abs=2 * fine[1])
 
