@@ -9,11 +9,13 @@ from collections.abc import Iterator
 import pytest
 import viser
 
+from robolab.app.arm_model import canonical
 from robolab.app.lesson_panel import NO_LESSON
 from robolab.app.session import Session
 from robolab.lessons import find_lesson, load_lessons
 
 LESSONS = load_lessons()
+CHOICES = ("arm_controller", "ct_mode", "cart_inverse", "position_error", "target_mode", "path")
 
 
 @pytest.fixture
@@ -46,7 +48,10 @@ def test_every_step_solution_passes_its_check(server: viser.ViserServer, lesson_
             assert s.wait_settled(60)
             for key, value in step.settings.items():
                 got = s.values()[key]
-                assert got == value or float(got) == pytest.approx(value) or key == "preset"
+                if key in CHOICES:  # arm choices are stored as the dropdown's label
+                    assert canonical(key, got) == canonical(key, value)
+                else:
+                    assert got == value or float(got) == pytest.approx(value) or key == "preset"
             if step.check is None:
                 continue
             if step.solution:

@@ -32,7 +32,8 @@ def apply(inputs: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
 def passes(step, inputs: dict[str, Any]) -> bool:
     """Whether ``step``'s check holds for the studio frame computed from ``inputs``."""
     frame = compute(inputs)
-    ns = namespace(inputs, frame.motor, frame.spec, frame.gains, frame.analysis)
+    arm = frame.arm.names if frame.arm is not None else None
+    ns = namespace(inputs, frame.motor, frame.spec, frame.gains, frame.analysis, arm)
     return step.check.passes(ns)
 
 

@@ -352,9 +352,11 @@ def build_reference(plan: ArmPlan, theta_now: np.ndarray, t_now: float = 0.0) ->
     pts = [theta_now]
     seed = theta_now
     for k in range(1, n + 1):
-        seed, _res = inverse_kinematics(robot, samples.p[k], samples.R[k], seed)
+        seed, _res = inverse_kinematics(
+            robot, samples.p[k], samples.R[k], seed, iterations=50, restarts=0
+        )
         pts.append(seed)
-    pts[-1] = plan.theta_goal if _res > IK_TOL else pts[-1]
+    pts[-1] = plan.theta_goal  # the move ends exactly on the joint target
     return JointPath(np.array(pts), _line_times(T, t_now, n))
 
 
@@ -372,32 +374,60 @@ def inverse_kinematics(
     *,
     iterations: int = 200,
     damping: float = 0.02,
+    restarts: int = 8,
 ) -> tuple[np.ndarray, float]:
     """Joint coordinates reaching position ``p`` [m] (and rotation ``R`` on the robot's task
     axes) by damped least squares from ``seed``; returns (theta, residual norm).
 
-    The errors are those of 176.53 with the errata: e_p = p_d - p and e_o = 1/2 (n x n_d +
-    s x s_d + a x a_d). Steps are J^T (J J^T + lambda^2 I)^-1 e, kept inside the joint limits.
-    A residual above :data:`IK_TOL` means the goal is out of reach (the nearest pose found).
+    The errors are e_p = p_d - p (errata) and the rotation vector of R_d R^T, which equals
+    the chapter's e_o = 1/2 (n x n_d + s x s_d + a x a_d) to first order. Steps are
+    J^T (J J^T + k I)^-1 e with k = lambda^2 min(1, |e|/0.05)^2 (damped far from the goal,
+    Gauss-Newton near it), kept inside the joint limits. When the seed leads into a local
+    minimum, up to ``restarts`` seeds drawn within the limits (fixed random sequence) are
+    tried. A residual above :data:`IK_TOL` means the goal is out of reach (the nearest pose
+    found).
     """
-    from ..arm import ee_pose, jacobian, orientation_error
-
-    rows = _task_rows(robot)
-    theta = np.array(seed, dtype=float)
-    lo, hi = robot.lower, robot.upper
     p = np.asarray(p, dtype=float)
     R_d = np.eye(3) if R is None else np.asarray(R, dtype=float)
+    best, best_res = _ik_from(robot, p, R_d, np.array(seed, dtype=float), iterations, damping)
+    if best_res <= IK_TOL or restarts <= 0:
+        return best, best_res
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    for _ in range(restarts):
+        theta, res = _ik_from(robot, p, R_d, rng.uniform(lo, hi), iterations, damping)
+        if res < 0.5 * best_res:  # clearly better: do not flip branches for rounding
+            best, best_res = theta, res
+        if best_res <= IK_TOL:
+            break
+    return best, best_res
+
+
+def _ik_from(
+    robot: Robot, p: np.ndarray, R_d: np.ndarray, theta: np.ndarray, iterations: int, damping: float
+) -> tuple[np.ndarray, float]:
+    from ..arm import ee_pose, jacobian
+    from ..arm.kinematics import rotation_log
+
+    rows = _task_rows(robot)
+    lo, hi = robot.lower, robot.upper
     lam2 = damping * damping
     res = math.inf
     for _ in range(iterations):
         M = ee_pose(robot, theta)
-        e6 = np.concatenate([p - M.translation, orientation_error(M.rotation, R_d)])
+        # Rotation vector of R_d R^T (world axes): equal to e_o for small errors, but it keeps
+        # pointing the right way beyond 90 degrees, where |e_o| = sin(angle) turns back.
+        e6 = np.concatenate([p - M.translation, rotation_log(R_d @ M.rotation.T)])
         e = e6[rows]
         res = float(np.linalg.norm(e))
         if res < IK_TOL:
             break
         J = jacobian(robot, theta)[rows]
-        step = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(rows.size), e)
+        # Levenberg-Marquardt: the damping fades with the residual, so the last steps are
+        # Gauss-Newton (fast convergence) while far steps stay bounded near singularities.
+        k = lam2 * min(1.0, res / 0.05) ** 2 + 1e-12
+        step = J.T @ np.linalg.solve(J @ J.T + k * np.eye(rows.size), e)
         n = float(np.linalg.norm(step))
         if n > 0.5:  # keep each step within the region where the linearisation holds
             step *= 0.5 / n

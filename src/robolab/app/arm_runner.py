@@ -106,6 +106,7 @@ class ArmRunner:
         self._failure = ""
         self._sim: Any = None
         self._t_base = 0.0
+        self._t_shown = 0.0
         self._fresh = True
         self._frames = 0
         self._ticks_since_inertia = 0
@@ -115,6 +116,7 @@ class ArmRunner:
         self._trail: list[np.ndarray] = []
         self._pending_warnings: list[str] = []
         self._desired: np.ndarray | None = None
+        self._law_warnings: set[str] = set()
         self.internal_errors: list[str] = []
         """Unexpected exceptions on the runner thread (a bug; the session shows them)."""
         self.on_state: Callable[[bool, str], None] | None = None
@@ -153,6 +155,20 @@ class ArmRunner:
         """The plan in force (the newest submitted once applied)."""
         with self._cond:
             return self._pending_plan or self._plan
+
+    @property
+    def t(self) -> float:
+        """Simulated time since Reset [s] (as of the last tick)."""
+        with self._cond:
+            return self._t_shown
+
+    def wait_time(self, t: float, timeout: float = 30.0) -> bool:
+        """Block until the simulated time reached ``t`` [s] or the run stopped; False on
+        timeout."""
+        with self._cond:
+            return self._cond.wait_for(
+                lambda: self._closed or self._t_shown >= t or not self._playing, timeout
+            )
 
     @property
     def alive(self) -> bool:
@@ -287,6 +303,8 @@ class ArmRunner:
                 self._state_changed()
             with self._cond:
                 self._frames += 1
+                if self._sim is not None:
+                    self._t_shown = self._t_base + self._sim.t
                 self._cond.notify_all()
 
     def _new_sim(self, plan: ArmPlan, theta: np.ndarray, v: np.ndarray | None) -> None:
@@ -302,6 +320,8 @@ class ArmRunner:
             v0=v,
         )
         self._labels = error_labels(plan.kind, self._sim.law.labels)
+        # Design notes of the law are shown with the preview; ticks carry run events only.
+        self._law_warnings = set(self._sim.law.warnings)
         from ..arm import ee_path
 
         self._desired = ee_path(plan.robot, ref, np.linspace(0.0, plan.move_time, 60))
@@ -347,7 +367,7 @@ class ArmRunner:
                 chunk = sim.step(n)
                 with self._cond:
                     self._fresh = False
-                self._pending_warnings += list(chunk.warnings)
+                self._pending_warnings += [w for w in chunk.warnings if w not in self._law_warnings]
                 self._record(chunk)
                 chart_changed = True
                 if chunk.failure is not None:

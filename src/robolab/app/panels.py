@@ -310,7 +310,8 @@ def build_panels(
         )
         robot_note = gui.add_markdown("")
 
-    with gui.add_folder("Specs"):
+    specs_folder = gui.add_folder("Specs")
+    with specs_folder:
         message("specs")
         inputs["overshoot_pct"] = gui.add_slider(
             "Overshoot M_p [%]",
@@ -329,7 +330,8 @@ def build_panels(
         )
         spec_readout = gui.add_markdown("")
 
-    with gui.add_folder("Controller"):
+    controller_folder = gui.add_folder("Controller")
+    with controller_folder:
         arm_folder = gui.add_folder("Arm: all joints", visible=False)
         with arm_folder:
             message("arm")
@@ -364,7 +366,8 @@ def build_panels(
         log_field("Ki", "K_I", "V/(rad s)", (-2, 6), "Integral gain.")
         gains_readout = gui.add_markdown("")
 
-    with gui.add_folder("Motor"):
+    motor_folder = gui.add_folder("Motor")
+    with motor_folder:
         message("motor")
         preset = preset_by_name(str(v["preset"]))
         inputs["preset"] = gui.add_dropdown(
@@ -382,7 +385,8 @@ def build_panels(
             log_field(name, name, _MOTOR_UNITS[name], _MOTOR_EXPS[name], _MOTOR_HINTS[name])
         motor_readout = gui.add_markdown("")
 
-    with gui.add_folder("Simulation", expand_by_default=False):
+    simulation_folder = gui.add_folder("Simulation", expand_by_default=False)
+    with simulation_folder:
         message("simulation")
         log_field(
             "V_max", "V_max", "V", (0, 3), "Amplifier limit: the largest voltage it delivers."
@@ -401,7 +405,8 @@ def build_panels(
             "further into the limit (clamping).",
         )
 
-    with gui.add_folder("3D arm"):
+    arm3d_folder = gui.add_folder("3D arm")
+    with arm3d_folder:
         motion_folder = gui.add_folder("Arm motion", visible=False)
         with motion_folder:
             message("target")
@@ -464,7 +469,16 @@ def build_panels(
         loop=loop,
         anim_note=anim_note,
         lesson_folder=lesson_folder,
-        extra={"multi_hint": multi_hint},
+        extra={
+            "multi_hint": multi_hint,
+            "folders": {
+                "specs": specs_folder,
+                "controller": controller_folder,
+                "motor": motor_folder,
+                "simulation": simulation_folder,
+                "3d": arm3d_folder,
+            },
+        },
         robot_choice=robot_choice,
         robot_note=robot_note,
         robot_folder=robot_folder,

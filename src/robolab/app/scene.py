@@ -233,6 +233,11 @@ class RobotView:
                         self._urdf.update_cfg(cfg)
             self.poses += 1
 
+    def frame_poses(self) -> np.ndarray:
+        """(wxyz, position) of every URDF joint frame as shown, shape (n, 7) (for tests)."""
+        frames = getattr(self._urdf, "_joint_frames", [])
+        return np.array([[*f.wxyz, *f.position] for f in frames], dtype=float)
+
     @property
     def fast(self) -> bool:
         """Whether frames are posed without ``update_cfg`` (see :class:`_JointPoser`)."""

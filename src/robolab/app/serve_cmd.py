@@ -40,8 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--robot",
         default="single_link",
         metavar="NAME|PATH.urdf",
-        help="robot shown in 3D: single_link (default) or planar_2r from assets/, or a path "
-        "to a .urdf file. The joint plays the step response of the current design.",
+        help="robot shown in 3D: single_link (default; its joint plays the step response of "
+        "the single-joint design), planar_2r, or an example-robot-data arm (panda, ur5, ur3, "
+        "ur10, kinova, xarm7, z1), or a path to a .urdf file. Robots with two or more joints "
+        "get independent-joint, computed-torque and Cartesian control, animated live. "
+        "Students can switch robots in the page (catalogue names only).",
     )
     parser.add_argument(
         "--lesson",

@@ -135,11 +135,11 @@ class Session:
         self._user_robot = robot if robot is not None and robot.info.source == "user" else None
         if robot is not None:
             arm_model.remember_robot(robot)
-        if robots is None and robot is not None:
+        if robots is None:
             from ..arm import catalogue
 
             names = tuple(i.name for i in catalogue())
-            robots = names if robot.name in names else (*names, robot.name)
+            robots = names if robot is None or robot.name in names else (*names, robot.name)
         self.robot_names: tuple[str, ...] = tuple(robots or ())
         """Names offered in the robot dropdown."""
         if robot is not None:
@@ -641,6 +641,24 @@ class Session:
         p.extra["multi_hint"].visible = not arm
         for h in (p.play, p.loop, p.anim_note):
             h.visible = not arm
+        self._order_folders(arm)
+
+    def _order_folders(self, arm: bool) -> None:
+        # An arm student works in 3D arm and Controller first; the single-joint design
+        # (Specs, Motor, Simulation) follows. Folder order is a viser prop: reassigning it
+        # moves the folder in the page without rebuilding anything.
+        folders = self.panels.extra.get("folders")
+        if not folders:
+            return
+        base = self.panels.extra.setdefault(
+            "folder_orders", {k: h.order for k, h in folders.items()}
+        )
+        first = min(base.values())
+        want = {"3d": first, "controller": first + 0.01} if arm else {}
+        for k, h in folders.items():
+            o = want.get(k, base[k] + (1.0 if arm else 0.0))
+            if h.order != o:
+                h.order = o
 
     def _wire(self) -> None:
         p = self.panels
@@ -756,6 +774,8 @@ class Session:
                     msg = "fix the input marked ⚠; the plots show the last good design"
                 if name == "target" and not msg and self.runner is not None:
                     msg = self.runner.failure
+                if name == "target" and not msg and frame.arm is not None and frame.arm.failure:
+                    msg = f"the preview of this move: {frame.arm.failure}"
                 handle.content = f"⚠ {html.escape(msg, quote=False)}" if msg else ""
                 handle.visible = bool(msg)
             if frame.motor_md:
@@ -789,7 +809,8 @@ class Session:
                     self.robot.show_setpoint(frame.setpoint)
             elif self._robot_error:
                 p.anim_note.content = f"⚠ {html.escape(self._robot_error)}"
-            bad = bool(frame.errors or arm_errors)
+            diverged = frame.arm is not None and bool(frame.arm.failure)
+            bad = bool(frame.errors or arm_errors or diverged)
             state = "error" if bad else "ready"
             note = "" if frame.stable or frame.analysis is None else "unstable design"
             if frame.arm is not None and frame.arm.failure:
@@ -892,7 +913,11 @@ class Session:
             return
         self._live_ticks += 1
         if tick.warnings:
-            self._live_warnings = [*self._live_warnings, *tick.warnings][-4:]
+            # Design notes are in the preview already; the live readout lists run events
+            # (saturation, joint limits, singularity).
+            known = set(self._arm_frame.warnings) if self._arm_frame is not None else set()
+            fresh = [w for w in tick.warnings if w not in known]
+            self._live_warnings = [*self._live_warnings, *fresh][-4:]
         with self.target.atomic():
             if view is not None:
                 view.set_theta(tick.theta)

@@ -1,0 +1,421 @@
+"""The multi-joint studio in a session: real widgets and handlers, real live simulation.
+
+A real ``viser.ViserServer`` on a free port hosts the widgets (no browser): assigning a
+handle's ``value`` runs its callbacks as a browser event does, and the session's arm runner
+simulates and pushes frames to the server's scene exactly as it does for a student.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import viser
+
+from robolab.app.arm_model import PATHS, build_reference, robot_by_name
+from robolab.app.scene import ArmScene, RobotView, _JointPoser
+from robolab.app.session import Session
+from robolab.arm import ee_pose, simulate
+
+
+@pytest.fixture
+def server() -> Iterator[viser.ViserServer]:
+    """A real viser server on a free port (no browser attached)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield s
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            s.stop()
+
+
+def make(server: viser.ViserServer, robot: str = "planar_2r", name: str = "arm") -> Session:
+    """A settled session showing ``robot``."""
+    s = Session(server, robot=robot_by_name(robot), name=name)
+    assert s.wait_settled(120), "the first frame took too long"
+    return s
+
+
+@pytest.fixture
+def session(server: viser.ViserServer) -> Iterator[Session]:
+    """A planar 2R session, settled on its first frame."""
+    s = make(server)
+    try:
+        yield s
+    finally:
+        s.close()
+
+
+def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> None:
+    """Arm folders visible, single-joint Play hidden, chart holds the preview, status ready."""
+    p, ap = session.panels, session.arm_panels
+    assert session.arm and ap is not None and session.runner is not None
+    assert p.arm_folder.visible and p.motion_folder.visible and not p.play.visible
+    f = session.last_frame
+    assert f is not None and f.ok and f.arm is not None and f.arm.ok
+    assert ap.chart_labels == ("shoulder [rad]", "elbow [rad]")
+    got = ap.chart.data
+    assert len(got) == 3 and np.array_equal(got[0], f.arm.plot[0])
+    assert np.array_equal(got[1], f.arm.plot[1])
+    assert "Independent joint PD" in ap.controller_readout.content
+    assert "D_ii(θ) + N² J_m" in ap.inertia_readout.content
+    assert "largest tracking error" in ap.result.content
+    assert 'data-state="ready"' in p.status.content and 'data-robot="1"' in p.status.content
+    assert not any(m.visible for m in p.messages.values())
+    assert session.internal_errors == []
+
+
+def test_play_animates_the_arm_and_pause_stops_it(session: Session) -> None:
+    """Play: frames are pushed and the joint frames move; Pause: the pose stays."""
+    r, view = session.runner, session.robot
+    assert r is not None and view is not None and view.fast
+    before = view.frame_poses()
+    session.on_arm_play()
+    assert r.playing and session.arm_panels.play.label == "Pause"
+    assert r.wait_frames(20, 60)
+    assert r.wait_time(0.5, 60)
+    moved = view.frame_poses()
+    assert not np.allclose(moved, before)
+    assert session.arm_panels.chart.data[0][0] == 0.0  # the live chart replaced the preview
+    session.on_arm_play()
+    assert not r.playing and session.arm_panels.play.label == "Play"
+    t = r.t
+    n = r.frames
+    r.submit(r.plan)  # wake the thread once more: a paused arm does not advance
+    assert r.idle(30) and r.wait_frames(n + 1, 30)
+    assert r.t == t
+    assert r.internal_errors == [] and session.internal_errors == []
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"arm_controller": "computed_torque", "payload_error_pct": 30.0},
+        {"arm_controller": "independent_joint", "path": "line"},
+        {"arm_controller": "cartesian", "path": "line"},
+    ],
+    ids=["computed_torque", "independent_joint_line", "cartesian"],
+)
+def test_reset_then_play_runs_exactly_the_preview(session: Session, settings: dict) -> None:
+    """The live 1 kHz run after Reset reproduces simulate() of the plan, sample for sample."""
+    session.apply({**settings, "speed": 2.0})
+    assert session.wait_settled(120)
+    r = session.runner
+    plan = r.plan
+    session.on_arm_reset()
+    assert r.idle(30)
+    session.on_arm_play()
+    assert r.wait_time(1.2, 120)
+    session.on_arm_play()
+    t, *cols = session.arm_panels.chart.data
+    traj = simulate(
+        plan.robot,
+        plan.controller,
+        build_reference(plan, plan.start, 0.0),
+        2.0,
+        drives=plan.drives,
+        theta0=plan.start,
+    )
+    k = np.round(np.asarray(t) / 1e-3).astype(int)
+    assert t.size > 50 and t[0] == 0.0
+    for c, col in enumerate(cols):
+        assert col == pytest.approx(traj.errors[k, c], rel=1e-9, abs=1e-12)
+    assert session.internal_errors == [] and r.internal_errors == []
+
+
+def test_controller_switch_while_playing_changes_the_chart_series(session: Session) -> None:
+    """Joint errors -> Cartesian errors e_x, e_z while the arm runs; no internal error."""
+    r = session.runner
+    session.on_arm_play()
+    assert r.wait_frames(5, 60)
+    session.panels.inputs["arm_controller"].value = "Cartesian"
+    assert session.wait_settled(120)
+    assert session.arm_panels.inputs["cart_inverse"].visible
+    assert not session.arm_panels.inputs["ij_structure"].visible
+    n = r.frames
+    assert r.wait_frames(n + 10, 60)
+    assert session.arm_panels.chart_labels == ("e_x [m]", "e_z [m]")
+    assert len(session.arm_panels.chart.data) == 3
+    assert r.plan.kind == "cartesian"
+    session.on_arm_play()
+    assert session.internal_errors == [] and r.internal_errors == []
+
+
+def test_joint_sliders_set_the_goal(session: Session) -> None:
+    """Moving the elbow slider to 45 degrees gives that joint target and its FK goal."""
+    session.arm_panels.inputs["target_2"].value = 45.0
+    assert session.wait_settled(120)
+    plan = session.runner.plan
+    assert np.degrees(plan.theta_goal) == pytest.approx([60.0, 45.0])
+    assert plan.p_goal == pytest.approx(ee_pose(plan.robot, plan.theta_goal).translation)
+    assert session.arm_scene.goal.position == pytest.approx(plan.p_goal)
+
+
+def test_gizmo_target_goes_through_inverse_kinematics(session: Session) -> None:
+    """Gizmo mode: dragging to a point gives a joint goal whose FK is that point; the
+    sliders show it."""
+    session.panels.inputs["target_mode"].value = "3D gizmo (end effector)"
+    assert session.wait_settled(120)
+    assert session.arm_scene.gizmo.visible
+    assert session.arm_panels.inputs["target_1"].disabled
+    robot = session.robot_model
+    goal = ee_pose(robot, np.radians([0.0, 90.0])).translation
+    session.on_gizmo(goal, (1.0, 0.0, 0.0, 0.0))  # what the gizmo's on_update calls
+    assert session.wait_settled(120)
+    plan = session.runner.plan
+    assert plan.p_goal == pytest.approx(goal)
+    assert ee_pose(robot, plan.theta_goal).translation == pytest.approx(goal, abs=1e-6)
+    shown = [session.arm_panels.inputs[f"target_{j}"].value for j in (1, 2)]
+    assert shown == pytest.approx(np.degrees(plan.theta_goal), abs=1e-3)
+    # Back to sliders: they keep the inverse kinematics' joint target.
+    session.panels.inputs["target_mode"].value = "joint sliders"
+    assert session.wait_settled(120)
+    assert np.degrees(session.runner.plan.theta_goal) == pytest.approx(shown, abs=1e-3)
+    assert session.internal_errors == []
+
+
+BAD = [
+    ("gear_ratio", "0", "arm", "gear ratio N must be a finite number in [1, 100000] (got 0)"),
+    ("gear_ratio", "nan", "arm", "gear ratio N must be a finite number in [1, 100000] (got nan)"),
+    (
+        "arm_settling_time",
+        "-2",
+        "arm",
+        "arm settling time must be a finite number in (0, 1000] s (got -2)",
+    ),
+    (
+        "arm_settling_time",
+        "<b>x</b>",
+        "arm",
+        "arm settling time must be a finite number in (0, 1000] s (got '&lt;b&gt;x&lt;/b&gt;')",
+    ),
+]
+
+
+@pytest.mark.parametrize(("key", "text", "panel", "message"), BAD)
+def test_bad_text_shows_a_message_and_keeps_the_plan(
+    session: Session, key: str, text: str, panel: str, message: str
+) -> None:
+    """A bad arm text: the exact message in its panel, the live arm keeps its last plan."""
+    plan = session.runner.plan
+    session.panels.fields[key].text.value = text
+    assert session.wait_settled(120)
+    msg = session.panels.messages[panel]
+    assert msg.visible and msg.content == f"⚠ {message}"
+    assert session.runner.plan is plan
+    assert 'data-state="error"' in session.panels.status.content
+    session.panels.fields[key].text.value = "0.3" if key == "arm_settling_time" else "50"
+    assert session.wait_settled(120)
+    assert not msg.visible and session.runner.plan is not plan
+    assert session.internal_errors == []
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -1e308, 1e308])
+def test_sliders_fed_bad_numbers_never_break(session: Session, bad: float) -> None:
+    """Every arm slider and joint target fed NaN, inf or huge: messages only, no bug."""
+    session.apply({"arm_controller": "cartesian", "cart_inverse": "dls"})  # reads them all
+    ap = session.arm_panels
+    for key in ("damping", "payload_error_pct", "move_time", "speed", "target_1", "target_2"):
+        ap.inputs[key].value = bad
+        assert session.wait_settled(120)
+        assert session.internal_errors == [], key
+        assert any(m.visible for m in session.panels.messages.values()), key
+        ap.inputs[key].value = {"target_1": 60.0, "target_2": 30.0, "move_time": 2.0}.get(
+            key, 1.0 if key == "speed" else 0.0
+        )
+    assert session.wait_settled(120)
+    assert not session.panels.messages["target"].visible
+    assert session.internal_errors == []
+
+
+def test_divergence_stops_the_animation_with_a_message_and_reset_recovers(
+    session: Session,
+) -> None:
+    """5 ms error dynamics, no torque limit, a step: the run stops, the message says why,
+    Play is disabled until Reset; the page keeps working."""
+    session.apply(
+        {
+            "arm_controller": "computed_torque",
+            "path": "step",
+            "saturate": False,
+            "arm_settling_time": 0.005,
+        }
+    )
+    assert session.wait_settled(120)
+    assert 'data-state="error"' in session.panels.status.content  # the preview diverged
+    r = session.runner
+    session.on_arm_reset()
+    assert r.idle(30)
+    session.on_arm_play()
+    assert r.wait_time(5.0, 60)  # returns when the run stopped
+    assert not r.playing
+    assert r.failure.startswith("simulation diverged at t = ")
+    n = r.frames
+    assert r.wait_frames(n, 5)
+    msg = session.panels.messages["target"]
+    assert msg.visible and "simulation diverged" in msg.content
+    assert session.arm_panels.play.disabled
+    assert not r.play()  # refused until Reset
+    session.apply({"arm_settling_time": 0.2, "saturate": True})
+    assert session.wait_settled(120)
+    session.on_arm_reset()
+    assert r.idle(30) and r.failure == ""
+    assert not session.arm_panels.play.disabled
+    assert r.play() and r.wait_time(0.2, 60)
+    r.pause()
+    assert session.internal_errors == [] and r.internal_errors == []
+
+
+def test_robot_dropdown_switches_robots_and_modes(session: Session) -> None:
+    """planar_2r -> panda (7 joint sliders, 7 series) -> single_link (single-joint studio)."""
+    p = session.panels
+    assert p.robot_choice.options[:3] == ("single_link", "planar_2r", "panda")
+    p.robot_choice.value = "panda"
+    assert session.wait_settled(120)
+    ap = session.arm_panels
+    assert session.robot_model.name == "panda" and ap.robot.name == "panda"
+    assert [k for k in ap.inputs if k.startswith("target_") and k[7:].isdigit()] == [
+        f"target_{j}" for j in range(1, 8)
+    ]
+    assert len(ap.chart_labels) == 7 and session.last_frame.arm.ok
+    assert "target_8" not in session.values()
+    p.robot_choice.value = "single_link"
+    assert session.wait_settled(120)
+    assert not session.arm and session.arm_panels is None and session.runner is None
+    assert session.player is not None and p.play.visible and not p.arm_folder.visible
+    assert "target_1" not in p.inputs
+    session.on_play()
+    assert session.player.playing
+    session.on_play()
+    assert session.internal_errors == []
+
+
+def test_a_name_outside_the_dropdown_is_refused(session: Session) -> None:
+    """Only catalogue names load: a path typed into the robot value is a message."""
+    session.panels.robot_choice.value = "/etc/passwd"
+    msg = session.panels.messages["robot"]
+    assert msg.visible and "robot must be one of single_link, planar_2r" in msg.content
+    assert session.robot_model.name == "planar_2r"
+    assert session.internal_errors == []
+
+
+def test_two_sessions_are_independent(server: viser.ViserServer) -> None:
+    """Playing one student's arm moves nothing in another's; each has its own threads."""
+    # Two servers: sessions on one server (not on two clients) would share scene node names.
+    with contextlib.redirect_stdout(io.StringIO()):
+        other = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    a = make(server, name="a")
+    b = make(other, name="b")
+    try:
+        assert a.runner is not b.runner and a.worker is not b.worker
+        b_poses = b.robot.frame_poses()
+        a.on_arm_play()
+        assert a.runner.wait_frames(15, 60)
+        a.arm_panels.inputs["target_1"].value = 10.0
+        assert a.wait_settled(120)
+        assert b.runner.frames < 3 and not b.runner.playing
+        assert np.array_equal(b.robot.frame_poses(), b_poses)
+        assert b.runner.plan.theta_goal[0] == pytest.approx(math.radians(60.0))
+        a.on_arm_play()
+    finally:
+        a.close()
+        b.close()
+        with contextlib.redirect_stdout(io.StringIO()):
+            other.stop()
+
+
+def test_a_burst_of_target_events_ends_on_the_final_value(session: Session) -> None:
+    """60 shoulder values from 6 threads: the plan in force has the slider's final value."""
+    handle = session.arm_panels.inputs["target_1"]
+    barrier = threading.Barrier(6)
+
+    def drag(k: int) -> None:
+        barrier.wait()
+        for i in range(10):
+            handle.value = 10.0 + 5 * k + 0.5 * i
+
+    threads = [threading.Thread(target=drag, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert session.wait_settled(120)
+    final = handle.value
+    assert session.values()["target_1"] == final
+    assert math.degrees(session.runner.plan.theta_goal[0]) == pytest.approx(final)
+    assert session.internal_errors == []
+
+
+@pytest.mark.parametrize("path", [label for _k, label in PATHS])
+def test_every_path_draws_a_desired_path(session: Session, path: str) -> None:
+    """Each trajectory kind draws the planned end-effector path in the scene."""
+    session.panels.inputs["path"].value = path
+    assert session.wait_settled(120)
+    d = session.arm_scene.desired
+    assert d.visible and d.points.shape[1:] == (2, 3) and d.points.shape[0] >= 1
+    assert session.internal_errors == []
+
+
+def test_close_stops_both_threads(session: Session) -> None:
+    """close() ends the worker and the arm runner; later events are ignored."""
+    r = session.runner
+    session.on_arm_play()
+    assert r.wait_frames(3, 60)
+    session.close()
+    assert not session.worker.alive and not r.alive
+    session.arm_panels.inputs["target_1"].value = 0.0
+    assert session.values()["target_1"] != 0.0
+    assert session.internal_errors == []
+
+
+@pytest.mark.parametrize("name", ["planar_2r", "panda", "ur5", "kinova", "z1"])
+def test_fast_posing_matches_viser_urdf_update_cfg(server: viser.ViserServer, name: str) -> None:
+    """The per-frame poser sets every joint frame to what ViserUrdf.update_cfg computes."""
+    from viser.extras import ViserUrdf
+
+    robot = robot_by_name(name)
+    ref = ViserUrdf(server, robot.urdf, root_node_name=f"/ref_{name}")
+    view = RobotView(server, robot)
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        theta = robot.home + rng.uniform(-1.0, 1.0, robot.nv)
+        theta = np.clip(theta, robot.lower, robot.upper)
+        ref.update_cfg(robot.display_cfg(theta))
+        view.set_theta(theta)
+        want = np.array([[*f.wxyz, *f.position] for f in ref._joint_frames])
+        got = view.frame_poses()
+        same_sign = np.sign(want[:, :1] * got[:, :1] + 1e-300)  # q and -q: one rotation
+        assert got[:, :4] * same_sign == pytest.approx(want[:, :4], abs=1e-9)
+        assert got[:, 4:] == pytest.approx(want[:, 4:], abs=1e-12)
+    assert isinstance(_JointPoser(ref, robot.urdf).ok, bool)
+    view.remove()
+    ArmScene(server, robot).remove()
+
+
+def test_single_link_keeps_the_single_joint_studio(server: viser.ViserServer) -> None:
+    """single_link: no arm folders, the step-response Player, the chart-free 3D arm panel."""
+    s = Session(server, robot=robot_by_name("single_link"), name="one")
+    try:
+        assert s.wait_settled(120)
+        assert not s.arm and s.arm_panels is None and s.runner is None
+        assert not s.panels.arm_folder.visible and s.panels.play.visible
+        assert s.last_frame.arm is None and s.player is not None
+        assert s.internal_errors == []
+    finally:
+        s.close()
+
+
+def test_apply_refuses_arm_inputs_for_a_single_joint(server: viser.ViserServer) -> None:
+    """Arm inputs without a multi-joint robot: a message naming them, nothing changes."""
+    s = Session(server, robot=robot_by_name("single_link"), name="one")
+    try:
+        with pytest.raises(Exception, match="need a robot with two or more joints"):
+            s.apply({"arm_controller": "computed_torque"})
+    finally:
+        s.close()
