@@ -48,11 +48,12 @@ def test_exact_polish_removes_grid_error():
     p = complex(-zeta * wn, wn * math.sqrt(1 - zeta * zeta))
     poles = [p, p.conjugate()]
     char = (1.0, 2 * zeta * wn, wn * wn)
-    coeffs = R.modal_coefficients(poles, char, [(wn * wn,)])
-    assert coeffs is not None
+    modes = R.modal_coefficients(poles, char, [(wn * wn,)])
+    assert modes is not None and modes.poles.size == 1  # the pair is folded into one mode
     t = np.linspace(0.0, 2.0, 25)
-    rows = R.modal_eval(poles, coeffs, [1.0], t)
-    m = R.step_metrics(t, rows[0], rows[1], 1.0, R.modal_exact(poles, coeffs[0], 1.0))
+    rows = R.modal_eval(modes, slice(0, 1), t)
+    assert not R.hermite_is_exact(modes, 0, 2.0, 25)
+    m = R.step_metrics(t, rows[0], rows[1], 1.0, R.modal_exact(modes, 0))
     assert m.overshoot == pytest.approx(
         math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), abs=1e-13
     )
@@ -105,7 +106,8 @@ def test_crossing_helpers():
 def test_double_pole_grid_estimate():
     """A double pole at -s: the grid ends at 1.5 x 5.83/s, so settling lands at 2/3 of it."""
     poles = np.array([-2.0 + 0j, -2.0 + 0j])
-    (t_end,), cap = R.choose_t_final(poles, (1.0, 4.0, 4.0), [((4.0,), 1.0)], 500)
+    amps = R.mode_amplitudes(poles, (1.0, 4.0, 4.0), [(4.0,)])
+    (t_end,), cap = R.choose_t_final(poles, amps, [1.0], 500)
     assert cap == math.inf
     assert t_end == pytest.approx(1.5 * 5.8339 / 2.0, rel=0.01)
 
@@ -117,14 +119,20 @@ def test_cancelled_pole_does_not_stretch_the_grid():
     char = tuple(np.poly([-0.01, -1.0, -2.0]))
     poles = roots(char)
     final = num[-1] / char[-1]
-    (t_end,), _ = R.choose_t_final(poles, char, [(num, final)], 500)
+    modes = R.modal_coefficients(poles, char, [num])
+    assert modes is not None
+    (t_end,), _ = R.choose_t_final(modes.poles, np.abs(modes.coeffs).tolist(), [final], 500)
+    amps = R.mode_amplitudes(poles, char, [num])
+    (t_floor,), _ = R.choose_t_final(poles, amps, [final], 500)
+    assert t_floor < 20.0
     assert t_end < 20.0  # the 0.01 1/s mode alone would need ~400 s
 
 
 def test_unstable_grid_shows_growth_of_about_1e3():
     """An unstable pole at +0.5: the grid lasts ln(1e3)/0.5 s."""
     poles = np.array([0.5 + 0j, -3.0 + 0j])
-    (t_end,), _ = R.choose_t_final(poles, (1.0, 2.5, -1.5), [((1.0,), 1.0)], 500)
+    amps = R.mode_amplitudes(poles, (1.0, 2.5, -1.5), [(1.0,)])
+    (t_end,), _ = R.choose_t_final(poles, amps, [1.0], 500)
     assert t_end == pytest.approx(math.log(R.GROWTH_SHOWN) / 0.5)
 
 
@@ -133,7 +141,8 @@ def test_oscillation_cap_keeps_12_samples_per_period():
     w = 50.0
     poles = np.array([complex(-0.01, w), complex(-0.01, -w)])
     char = (1.0, 0.02, 0.01**2 + w * w)
-    (t_end,), cap = R.choose_t_final(poles, char, [((char[-1],), 1.0)], 100)
+    amps = R.mode_amplitudes(poles, char, [(char[-1],)])
+    (t_end,), cap = R.choose_t_final(poles, amps, [1.0], 100)
     assert t_end == cap == pytest.approx(99 * 2 * math.pi / (12 * w))
 
 
@@ -167,12 +176,11 @@ def test_zoh_and_modal_paths_agree(km, tm, kind, kp, kd, ki):
     num, _, char, dnum = R.loop_polys(model, g)
     poles = roots(char)
     vnum = tuple(np.polymul(np.trim_zeros(g.num, "f"), model.den))
-    coeffs = R.modal_coefficients(poles, char, [num, vnum, dnum])
-    assume(coeffs is not None)
-    finals = [R.dc_gain(p, char) for p in (num, vnum, dnum)]
+    modes = R.modal_coefficients(poles, char, [num, vnum, dnum])
+    assume(modes is not None)
     t_end = 3.0
     t = np.linspace(0.0, t_end, 300)
-    modal = R.modal_eval(poles, coeffs, finals, t)
+    modal = R.modal_eval(modes, slice(0, 3), t)
     loop = R.loop_model(model, g)
     sim = R.simulate(loop, t_end, 300, ("ref", "dist"))
     nx = loop.a.shape[0]

@@ -36,11 +36,13 @@ from .response import Voltage as Voltage
 from .response import (
     choose_t_final,
     dc_gain,
+    hermite_is_exact,
     loop_model,
     loop_polys,
     modal_coefficients,
     modal_eval,
     modal_exact,
+    mode_amplitudes,
     peak_of,
     plant_model,
     simulate,
@@ -201,12 +203,21 @@ def analyze(
 
     locus = root_locus(num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zeros)
 
+    # every response as an exact sum of modes when the poles allow it, else exact ZOH
+    vnum = pmul(ptrim(gains.num), model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
+    nums = [num, vnum, dnum]
+    modes = modal_coefficients(poles, char, nums)
+
     # -- time grid ----------------------------------------------------------------------
     if t_final is None:
-        responses = [(num, y_final if stable else 1.0)]
-        if stable:
-            responses.append((dnum, d_final))
-        times, cap = choose_t_final(poles, char, responses, n)
+        k_resp = 2 if stable else 1
+        finals = [y_final if stable else 1.0, d_final][:k_resp]
+        if modes is not None:
+            amps = np.abs(modes.coeffs[[0, 2][:k_resp]]).tolist()
+            times, cap = choose_t_final(modes.poles, amps, finals, n)
+        else:
+            amps = mode_amplitudes(poles, char, [num, dnum][:k_resp])
+            times, cap = choose_t_final(poles, amps, finals, n)
         t_ref = min(times[0], T_FINAL_MAX)
         t_dist = min(times[1], T_FINAL_MAX) if stable else t_ref
         auto = True
@@ -220,19 +231,18 @@ def analyze(
     if shared:
         t_dist = t_ref
 
-    # every response as an exact sum of modes when the poles allow it, else exact ZOH
-    vnum = pmul(ptrim(gains.num), model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
-    coeffs = modal_coefficients(poles, char, [num, vnum, dnum])
-    finals = [dc_gain(num, char), dc_gain(vnum, char), dc_gain(dnum, char)]
-    if coeffs is not None:
-        finals = [0.0 if math.isnan(f) else f for f in finals]
+    def exact_for(k: int, t_end: float):
+        """The exact response for Newton polishing, unless Hermite is already exact."""
+        if modes is None or hermite_is_exact(modes, k, t_end, n):
+            return None
+        return modal_exact(modes, k)
 
-    def responses(tf: float, with_dist: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(t, rows y, e, [yd], dy, de, [dyd]) on a grid to tf."""
+    def responses(tf: float, with_dist: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, values y, e, [yd], derivatives) on a grid to tf."""
         t = _grid(tf, n)
-        if coeffs is not None:
-            k = 3 if with_dist else 2
-            rows = modal_eval(poles, coeffs[:k], finals[:k], t)
+        k = 3 if with_dist else 2
+        if modes is not None:
+            rows = modal_eval(modes, slice(0, k), t)
         else:
             loop = loop_model(model, gains)
             sim = simulate(loop, tf, n, ("ref", "dist") if with_dist else ("ref",))
@@ -245,22 +255,12 @@ def analyze(
             else:
                 rows = np.stack([sim[0, :, 0], e, sim[1, :, 0], de])
         _finite("step response", rows)
-        return t, rows
+        return t, rows[:k], rows[k:]
 
-    def split(rows: np.ndarray, with_dist: bool):
-        k = 3 if with_dist else 2
-        return rows[:k], rows[k:]
-
-    t, rows = responses(t_ref, shared)
-    (val, der) = split(rows, shared)
+    t, val, der = responses(t_ref, shared)
     y, dy = val[0], der[0]
-    exact = (
-        [None, None, None]
-        if coeffs is None
-        else [modal_exact(poles, coeffs[k], finals[k]) for k in range(3)]
-    )
     if stable:
-        metrics = step_metrics(t, y, dy, y_final, exact[0])
+        metrics = step_metrics(t, y, dy, y_final, exact_for(0, t_ref))
         if auto:
             # the pole-based estimate is checked against the response itself (once)
             ts = metrics.settling_time
@@ -273,10 +273,9 @@ def analyze(
                 t_ref = min(retry, T_FINAL_MAX)
                 if shared:
                     t_dist = t_ref
-                t, rows = responses(t_ref, shared)
-                (val, der) = split(rows, shared)
+                t, val, der = responses(t_ref, shared)
                 y, dy = val[0], der[0]
-                metrics = step_metrics(t, y, dy, y_final, exact[0])
+                metrics = step_metrics(t, y, dy, y_final, exact_for(0, t_ref))
         if math.isnan(metrics.settling_time):
             warnings.append(
                 f"the step response has not settled within 2 % of its final value by "
@@ -294,7 +293,7 @@ def analyze(
     # -- voltage: the regular part of e_m; the impulse K_D at t = 0 is reported apart ------
     e, de = val[1], der[1]
     sign = 1.0 if e.max() >= -e.min() else -1.0
-    _, e_pk = peak_of(t, e, de, sign, exact[1])
+    _, e_pk = peak_of(t, e, de, sign, exact_for(1, t_ref))
     voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
 
     # -- load disturbance ---------------------------------------------------------------
@@ -302,15 +301,15 @@ def analyze(
         td, yd, dyd = t, val[2], der[2]
     else:
         td = _grid(t_dist, n)
-        if coeffs is not None:
-            rows_d = modal_eval(poles, coeffs[2:3], finals[2:3], td)
+        if modes is not None:
+            rows_d = modal_eval(modes, slice(2, 3), td)
             yd, dyd = rows_d[0], rows_d[1]
         else:
             simd = simulate(loop_model(model, gains), t_dist, n, ("dist",))
             yd, dyd = simd[0, :, 0], simd[1, :, 0]
         _finite("disturbance response", np.stack([yd, dyd]))
     sign = 1.0 if yd.max() >= -yd.min() else -1.0
-    d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact[2])
+    d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact_for(2, t_dist))
     disturbance = Disturbance(
         t=td,
         y=yd,

@@ -429,7 +429,7 @@ def match_t(rt: np.ndarray) -> np.ndarray:
     # this is one contiguous vectorised product
     c = rt[:, :-1].mean(axis=0)
     g = ((rt[:, None, :-1] - c).conj() * (rt[None, :, 1:] - c)).real.reshape(d * d, n - 1)
-    step = np.argmax(score @ g, axis=0)  # root perms[step[i]][j] at i+1 continues root j at i
+    step = (score @ g).argmax(axis=0)  # root perms[step[i]][j] at i+1 continues root j at i
     moves = np.flatnonzero(step != ident).tolist()
     if not moves:
         return rt

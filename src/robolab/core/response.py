@@ -47,11 +47,17 @@ from .motor import Motor, Plant
 __all__ = [
     "Disturbance",
     "LoopModel",
+    "Modes",
     "PlantModel",
     "StepMetrics",
     "Voltage",
     "choose_t_final",
+    "hermite_is_exact",
     "loop_model",
+    "modal_coefficients",
+    "modal_eval",
+    "modal_exact",
+    "mode_amplitudes",
     "plant_model",
     "simulate",
     "step_metrics",
@@ -370,7 +376,23 @@ MODAL_SEPARATION = 1e-4
 """Poles closer than this (relative) make residues large and cancelling: ZOH is used then."""
 
 
-def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> np.ndarray | None:
+@dataclass(frozen=True)
+class Modes:
+    """Step responses as sums of modes (internal): final + Re sum_m c_m e^(p_m t).
+
+    A conjugate pair is folded into one mode (its pole with Im > 0, twice its residue), so
+    the sums are real parts of half as many terms.
+    """
+
+    poles: np.ndarray
+    """One pole per real pole or conjugate pair [1/s]."""
+    coeffs: np.ndarray
+    """Residues, shape (number of responses, number of modes) (pairs doubled)."""
+    finals: tuple[float, ...]
+    """Final value N(0)/P(0) of each response."""
+
+
+def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | None:
     """Residues c_i of N(s)/(s P(s)) at the poles p_i of P, for each numerator N.
 
     The unit-step response of N/P is then N(0)/P(0) + sum_i c_i exp(p_i t) for t > 0, and
@@ -384,6 +406,12 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> np.ndarray 
     """
     ps = [complex(p) for p in poles]
     lead = char[0]
+    keep: list[int] = []
+    fold: list[float] = []
+    conj = {p.conjugate() for p in ps if p.imag < 0.0}
+    pairs_ok = all(p in conj for p in ps if p.imag > 0.0) and len(conj) == sum(
+        1 for p in ps if p.imag > 0.0
+    )
     dp = []
     for i, p in enumerate(ps):
         if p == 0:
@@ -394,26 +422,73 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> np.ndarray 
                 if abs(p - q) <= MODAL_SEPARATION * (abs(p) + abs(q)):
                     return None
                 prod *= p - q
-        dp.append(prod)
-    return np.array([[pval(num, p) / d for p, d in zip(ps, dp, strict=True)] for num in numerators])
+        if pairs_ok and p.imag < 0.0:
+            continue
+        keep.append(i)
+        fold.append(2.0 if (pairs_ok and p.imag > 0.0) else 1.0)
+        dp.append(prod / fold[-1])
+    kept = [ps[i] for i in keep]
+    coeffs = np.array(
+        [[pval(num, p) / d for p, d in zip(kept, dp, strict=True)] for num in numerators]
+    )
+    finals = tuple(dc_gain(num, char) for num in numerators)
+    return Modes(poles=np.array(kept, dtype=complex), coeffs=coeffs, finals=finals)
 
 
-def modal_eval(poles, coeffs: np.ndarray, finals: list[float], t: np.ndarray) -> np.ndarray:
-    """Rows: each response (final + sum c_i e^(p_i t)), then each derivative, on grid ``t``.
+def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
+    """The responses ``rows`` (then their derivatives) on the evenly spaced grid ``t``.
 
-    ``t`` is evenly spaced from 0, so e^(p t_k) = (e^(p h))^k: one cumulative product instead
-    of a complex exponential per sample (4x cheaper; the relative error grows like k eps,
-    below 1e-13 for 1e3 samples).
+    e^(p t_k) = (e^(p h))^k: one cumulative product instead of a complex exponential per
+    sample (4x cheaper; the relative error grows like k eps, below 1e-13 for 1e3 samples).
     """
-    p = np.asarray(poles, dtype=complex)
+    p = modes.poles
+    c = modes.coeffs[rows]
     n = t.size
     z = np.empty((p.size, n), dtype=complex)
     z[:, 0] = 1.0
     z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
     np.cumprod(z, axis=1, out=z)
-    out = (np.concatenate([coeffs, coeffs * p[None, :]]) @ z).real
-    out[: len(finals)] += np.array(finals)[:, None]
+    out = (np.concatenate([c, c * p[None, :]]) @ z).real
+    out[: c.shape[0]] += np.array(modes.finals[rows])[:, None]
     return out
+
+
+def modal_exact(modes: Modes, k: int) -> Exact:
+    """Response k of ``modes`` and its first two derivatives at any time t."""
+    final = modes.finals[k]
+    terms = [
+        (p, c, c * p, c * p * p)
+        for p, c in zip(modes.poles.tolist(), modes.coeffs[k].tolist(), strict=True)
+    ]
+    exp = cmath.exp
+
+    def f(x: float) -> tuple[float, float, float]:
+        y = d1 = d2 = 0j
+        for p, c0, c1, c2 in terms:
+            e = exp(p * x)
+            y += c0 * e
+            d1 += c1 * e
+            d2 += c2 * e
+        return final + y.real, d1.real, d2.real
+
+    return f
+
+
+def hermite_is_exact(modes: Modes, k: int, t_end: float, n: int, rel: float = 1e-8) -> bool:
+    """Whether cubic Hermite interpolation of response k between samples is exact to ``rel``.
+
+    Its error is at most h^4 max|y^(4)| / 384, and |y^(4)| <= sum |c_m| |p_m|^4 e^(Re p_m t),
+    relative to the response's scale max(|final|, sum |c_m|). Newton polishing on the exact
+    sum is only needed when this bound is larger (coarse grids, lightly damped loops).
+    """
+    h4 = (t_end / (n - 1)) ** 4 / 384.0
+    bound = 0.0
+    total = 0.0
+    for p, c in zip(modes.poles.tolist(), modes.coeffs[k].tolist(), strict=True):
+        a = abs(c)
+        total += a
+        bound += a * abs(p) ** 4 * (math.exp(p.real * t_end) if p.real > 0.0 else 1.0)
+    return h4 * bound <= rel * max(abs(modes.finals[k]), total)
 
 
 # --------------------------------------------------------------------------------------------
@@ -421,26 +496,12 @@ def modal_eval(poles, coeffs: np.ndarray, finals: list[float], t: np.ndarray) ->
 # --------------------------------------------------------------------------------------------
 
 
-def choose_t_final(
-    poles,
-    char: Poly,
-    responses: list[tuple[Poly, float]],
-    n: int,
-) -> tuple[list[float], float]:
-    """Final times [s] that show the whole transient of each response, and the cap [s].
+def mode_amplitudes(poles, char: Poly, numerators: list[Poly]) -> list[list[float]]:
+    """|c_i| of each response's modes with the pole distances floored at 0.15 |p_i|.
 
-    ``responses`` lists (numerator over ``char``, final value) of the step responses to
-    show. Partial fractions give the step response as final + sum_i c_i exp(p_i t) with
-    c_i = N(p_i) / (p_i P'(p_i)), P'(p_i) = lead prod_(j != i) (p_i - p_j); the distances
-    are floored at 0.15 |p_i| so a (near-)double pole counts like the t exp(p t) term it
-    is (the floor makes a double pole's estimate exact: 1 - (1 + s t) e^(-s t) settles at
-    s t = 5.83). Each mode above 2 % of the response's scale (its final value, or its
-    largest mode when it returns to 0) needs ln(|c_i|/tol)/|Re p_i| to enter the band; the
-    grid is 1.5 times the longest, so the settling lands at about 2/3 of the plot. Modes
-    cancelled or nearly cancelled by a zero have a small residue and do not stretch the
-    grid. Unstable loops get the time in which the fastest-growing mode grows about 1e3
-    times; marginal ones five periods of the undamped oscillation. No grid has fewer than
-    12 samples per period of a significant oscillation (the returned cap; inf if none).
+    Used for the grid when the poles are (nearly) repeated and exact residues blow up: the
+    floor makes a (near-)double pole count like the t exp(p t) term it is (it makes a double
+    pole's estimate exact: 1 - (1 + s t) e^(-s t) settles at s t = 5.83).
     """
     ps = [complex(p) for p in poles]
     lead = char[0]
@@ -453,30 +514,52 @@ def choose_t_final(
                 dq = p - q
                 den *= dq if abs(dq) >= floor else floor
         dens.append(abs(den))
+    return [
+        [abs(pval(num, p)) / d if d else math.inf for p, d in zip(ps, dens, strict=True)]
+        if num
+        else [0.0] * len(ps)
+        for num in numerators
+    ]
+
+
+def choose_t_final(
+    poles,
+    amplitudes: list[list[float]],
+    finals: list[float],
+    n: int,
+) -> tuple[list[float], float]:
+    """Final times [s] that show the whole transient of each response, and the cap [s].
+
+    Each response is final + sum of modes with amplitudes |c_m| at ``poles`` (exact
+    residues of :func:`modal_coefficients`, or :func:`mode_amplitudes`). Each mode above
+    2 % of the response's scale (its final value, or its largest mode when it returns to 0)
+    needs ln(|c_m|/tol)/|Re p_m| to enter the band; the grid is 1.5 times the longest, so
+    the settling lands at about 2/3 of the plot. Modes cancelled or nearly cancelled by a
+    zero have a small residue and do not stretch the grid (the CTMS motor's 1.45e6 1/s pole
+    is fast anyway). Unstable loops get the time in which the fastest-growing mode grows
+    about 1e3 times; marginal ones five periods of the undamped oscillation. No grid has
+    fewer than 12 samples per period of a significant oscillation (the returned cap; inf if
+    none).
+    """
+    ps = [complex(p) for p in poles]
     grow = max((p.real for p in ps), default=-1.0)
     w_unst = max((abs(p.imag) for p in ps if p.real >= 0.0), default=0.0)
     w_sig = w_unst if grow >= 0.0 else 0.0
     out: list[float] = []
-    for num, final in responses:
+    for weights, final in zip(amplitudes, finals, strict=True):
         t_best = 0.0
-        if num:
-            weights = [
-                abs(pval(num, p)) / d if d else math.inf for p, d in zip(ps, dens, strict=True)
-            ]
-            # the band is 2 % of the final value; a response that returns to 0 (a PID's
-            # disturbance response) is measured against its largest mode instead
-            if math.isfinite(final) and final != 0.0:
-                scale = abs(final)
-            else:
-                scale = max(weights, default=0.0)
-            if scale > 0.0 and math.isfinite(scale):
-                tol = SETTLING_BAND * scale
-                for p, c_i in zip(ps, weights, strict=True):
-                    if c_i <= tol:
-                        continue
-                    w_sig = max(w_sig, abs(p.imag))
-                    if p.real < 0.0:
-                        t_best = max(t_best, math.log(c_i / tol) / -p.real)
+        # the band is 2 % of the final value; a response that returns to 0 (a PID's
+        # disturbance response) is measured against its largest mode instead
+        returns_to_zero = not (math.isfinite(final) and final != 0.0)
+        scale = max(weights, default=0.0) if returns_to_zero else abs(final)
+        if scale > 0.0 and math.isfinite(scale):
+            tol = SETTLING_BAND * scale
+            for p, c_i in zip(ps, weights, strict=True):
+                if c_i <= tol:
+                    continue
+                w_sig = max(w_sig, abs(p.imag))
+                if p.real < 0.0:
+                    t_best = max(t_best, math.log(c_i / tol) / -p.real)
         if grow > 0.0:
             t_final = math.log(GROWTH_SHOWN) / grow
         elif grow == 0.0:
@@ -605,7 +688,7 @@ def peak_of(
 ) -> tuple[float, float]:
     """(time, value) of the maximum of sign * y: the sample maximum refined by the Hermite
     interpolant of y and y' on its two intervals, then by Newton on ``exact`` if given."""
-    i = int(np.argmax(y)) if sign > 0 else int(np.argmin(y))
+    i = int(y.argmax()) if sign > 0 else int(y.argmin())
     best_t, best_v = float(t[i]), float(y[i])
     for j in (i - 1, i):
         if 0 <= j < t.size - 1:
@@ -623,7 +706,7 @@ def peak_of(
 
 def _first_reach(t, y, dy, level: float, exact: Exact | None = None) -> float:
     """First time y(t) >= level (y rising towards a positive final value); nan if never."""
-    i = int(np.argmax(y >= level))
+    i = int((y >= level).argmax())
     if y[i] < level:
         return math.nan
     if i == 0:
@@ -643,7 +726,7 @@ def settling_of(
     tol = band * abs(final)
     outside = np.abs(y - final) >= tol
     n = t.size
-    i = n - 1 - int(np.argmax(outside[::-1]))
+    i = n - 1 - int(outside[::-1].argmax())
     if not outside[i]:
         return float(t[0])
     if i >= n - 1:
@@ -710,24 +793,6 @@ def step_metrics(
         rise_time=t90 - t10,
         steady_state_error=1.0 - final,
     )
-
-
-def modal_exact(poles, coeffs: np.ndarray, final: float) -> Exact:
-    """The modal sum final + sum c_i e^(p_i t) and its first two derivatives at any t."""
-    ps = [complex(p) for p in poles]
-    cs = [complex(c) for c in coeffs]
-    c1 = [c * p for c, p in zip(cs, ps, strict=True)]
-    c2 = [c * p for c, p in zip(c1, ps, strict=True)]
-
-    def f(x: float) -> tuple[float, float, float]:
-        es = [cmath.exp(p * x) for p in ps]
-        return (
-            final + sum(c * e for c, e in zip(cs, es, strict=True)).real,
-            sum(c * e for c, e in zip(c1, es, strict=True)).real,
-            sum(c * e for c, e in zip(c2, es, strict=True)).real,
-        )
-
-    return f
 
 
 def dc_gain(num: Poly, char: Poly) -> float:

@@ -36,7 +36,15 @@ from ..errors import ParameterError, SimulationError, check_number
 from .design import Gains
 from .locus import roots
 from .motor import Motor, Plant
-from .response import SETTLING_BAND, choose_t_final, expm, loop_polys, plant_model
+from .response import (
+    SETTLING_BAND,
+    choose_t_final,
+    expm,
+    loop_polys,
+    modal_coefficients,
+    mode_amplitudes,
+    plant_model,
+)
 
 __all__ = ["SaturatedResponse", "simulate_saturated"]
 
@@ -153,7 +161,12 @@ def simulate_saturated(
         if t_final is None:
             num, _, char, _ = loop_polys(model, gains)
             poles = roots(char)
-            (t_lin,), _ = choose_t_final(poles, char, [(num, 1.0)], int(n_samples))
+            modes = modal_coefficients(poles, char, [num])
+            if modes is not None:
+                amps, grid_poles = np.abs(modes.coeffs).tolist(), modes.poles
+            else:
+                amps, grid_poles = mode_amplitudes(poles, char, [num]), poles
+            (t_lin,), _ = choose_t_final(grid_poles, amps, [1.0], int(n_samples))
             km = system.K_m if isinstance(system, Plant) else system.plant().K_m
             t_final = min(t_lin + 1.5 * abs(step) / (km * v_max), T_FINAL_MAX)
         t_final = check_number("t_final", t_final, unit="s", high=T_FINAL_MAX)
