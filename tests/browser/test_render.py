@@ -120,6 +120,10 @@ def test_studio_renders_each_controller(one_studio: Any, controller: str) -> Non
         assert page.get_by_text(text, exact=True).first.is_visible(), text
     check_plots_match_session(page, session)
     check_robot_drawn(page)
+    # viser shows its software-rendering notice on SwiftShader; new_page hides it.
+    toast = page.get_by_text(br.SOFTWARE_TOAST_TITLE, exact=True)
+    assert toast.count() >= 1
+    assert not any(toast.nth(i).is_visible() for i in range(toast.count()))
     assert session.internal_errors == []
 
 
