@@ -113,6 +113,7 @@ def test_reset_then_play_runs_exactly_the_preview(session: Session, settings: di
     session.on_arm_play()
     assert r.wait_time(1.2, 120)
     session.on_arm_play()
+    assert r.idle(30)  # the frame after Pause shows the whole chart
     t, *cols = session.arm_panels.chart.data
     traj = simulate(
         plan.robot,

@@ -24,6 +24,7 @@ animation with the simulator's message; only Reset continues.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -43,10 +44,17 @@ FPS = 30.0
 MAX_STEPS_PER_TICK = 200
 """Simulation steps per tick at most: an overloaded machine slows the arm down instead of
 falling ever further behind."""
-PLOT_EVERY = 10
-"""Simulation steps per sample of the tracking-error chart (10 ms)."""
+PLOT_EVERY = 20
+"""Simulation steps per sample of the tracking-error chart (20 ms)."""
+CHART_EVERY = 6
+"""Animation frames per chart update while playing (5 per second)."""
+TRAIL_EVERY_TICKS = 3
+"""Animation frames per end-effector trail update while playing (10 per second)."""
 PLOT_WINDOW = 8.0
 """Seconds of tracking error kept in the chart."""
+READOUT_EVERY = 6
+"""Animation frames per refresh of the readouts computed from the pose (manipulability of a
+joint-space controller, effective inertia): 5 per second."""
 TRAIL_EVERY = 30
 """Simulation steps per point of the end-effector trail."""
 
@@ -101,6 +109,8 @@ class ArmRunner:
         self._plan: ArmPlan | None = None
         self._pending_plan: ArmPlan | None = None
         self._pending_reset = False
+        self._refresh = False
+        self._busy = False
         self._playing = False
         self._closed = False
         self._failure = ""
@@ -110,6 +120,8 @@ class ArmRunner:
         self._fresh = True
         self._frames = 0
         self._ticks_since_inertia = 0
+        self._tick_no = 0
+        self._w = math.nan
         self._chart_t: list[float] = []
         self._chart_e: list[np.ndarray] = []
         self._labels: tuple[str, ...] = ()
@@ -176,10 +188,20 @@ class ArmRunner:
         return self._thread.is_alive()
 
     def idle(self, timeout: float = 10.0) -> bool:
-        """Block until no plan or reset is pending (or closed); False on timeout."""
+        """Block until no plan, reset or refresh is pending and no frame is being pushed
+        (or closed); False on timeout. While playing, frames keep coming: this only says that
+        the requests so far have been applied and shown."""
         with self._cond:
             return self._cond.wait_for(
-                lambda: self._closed or (self._pending_plan is None and not self._pending_reset),
+                lambda: (
+                    self._closed
+                    or (
+                        self._pending_plan is None
+                        and not self._pending_reset
+                        and not self._refresh
+                        and not self._busy
+                    )
+                ),
                 timeout,
             )
 
@@ -215,6 +237,7 @@ class ArmRunner:
         with self._cond:
             changed = self._playing
             self._playing = False
+            self._refresh = changed  # one more frame shows the final chart and trail
             self._cond.notify_all()
         if changed:
             self._state_changed()
@@ -258,6 +281,7 @@ class ArmRunner:
     def _loop(self) -> None:
         period = 1.0 / FPS
         last = time.monotonic()
+        deadline = last
         carry = 0.0
         while True:
             with self._cond:
@@ -266,15 +290,17 @@ class ArmRunner:
                         lambda: (
                             self._closed
                             or self._playing
+                            or self._refresh
                             or self._pending_plan is not None
                             or self._pending_reset
                         )
                     )
-                    last = time.monotonic()
+                    self._refresh = False
+                    last = deadline = time.monotonic()
                     carry = 0.0
                 else:
-                    left = period - (time.monotonic() - last)
-                    if left > 0:
+                    left = deadline - time.monotonic()
+                    if left > 0:  # a plan or a reset may wake us earlier: that is fine
                         self._cond.wait(left)
                 if self._closed:
                     self._cond.notify_all()
@@ -284,12 +310,21 @@ class ArmRunner:
                 self._pending_plan = None
                 self._pending_reset = False
                 playing = self._playing
+                self._busy = True
+            now = time.monotonic()
+            elapsed = 0.0
+            if playing:
+                # Simulated time follows the wall clock; ticks keep a fixed 1/FPS cadence
+                # (a late tick does not delay the next ones, a very late one skips ahead).
+                elapsed, last = now - last, now
+                if now >= deadline:
+                    deadline += period
+                    if deadline < now:
+                        deadline = now + period
             try:
-                tick = self._step(plan, reset, playing, time.monotonic() - last, carry)
-                now = time.monotonic()
+                tick = self._step(plan, reset, playing, elapsed, carry)
                 if playing:
                     carry = tick[1]
-                    last = now
                 if tick[0] is not None:
                     self._sink.push_tick(tick[0])
             except Exception as exc:
@@ -302,6 +337,7 @@ class ArmRunner:
                     self._failure = f"internal error: {exc} (please report it)"
                 self._state_changed()
             with self._cond:
+                self._busy = False
                 self._frames += 1
                 if self._sim is not None:
                     self._t_shown = self._t_base + self._sim.t
@@ -377,16 +413,20 @@ class ArmRunner:
                         self._playing = False
                     self._state_changed()
         st = sim.state
+        thr = plan_now.robot.info.singularity_warning
+        self._ticks_since_inertia += 1
+        readout_due = self._ticks_since_inertia >= READOUT_EVERY or reset or plan is not None
         if st.manipulability is not None:
-            w = float(st.manipulability)
-        else:
+            w = float(st.manipulability)  # the Cartesian law computes it every step anyway
+        elif readout_due or not playing or not math.isfinite(self._w):
             from .arm_model import manipulability_along
 
             w = float(manipulability_along(plan_now.robot, st.q[None])[0])
-        thr = plan_now.robot.info.singularity_warning
-        self._ticks_since_inertia += 1
+        else:
+            w = self._w  # joint-space control: refreshed with the readouts (an SVD each)
+        self._w = w
         inertia = None
-        if self._ticks_since_inertia >= 6 or reset or plan is not None:
+        if readout_due:
             from ..arm import effective_inertia
 
             self._ticks_since_inertia = 0
@@ -395,7 +435,13 @@ class ArmRunner:
         warnings = tuple(self._pending_warnings)
         self._pending_warnings = []
         desired, self._desired = self._desired, None
-        chart = self._chart() if chart_changed and not self._fresh_now() else None
+        self._tick_no += 1
+        # The chart and trail are the heavy parts of a frame (hundreds of samples): they
+        # go out at CHART_EVERY and TRAIL_EVERY_TICKS, and whenever the animation stops.
+        still = not self.playing
+        send_chart = still or (chart_changed and self._tick_no % CHART_EVERY == 0)
+        send_trail = still or (chart_changed and self._tick_no % TRAIL_EVERY_TICKS == 0)
+        chart = self._chart() if send_chart and not self._fresh_now() else None
         tick = Tick(
             t=self._t_base + sim.t,
             theta=st.q,
@@ -405,7 +451,7 @@ class ArmRunner:
             near_singular=w < thr,
             playing=self.playing,
             chart=chart,
-            trail=np.array(self._trail) if chart_changed else None,
+            trail=np.array(self._trail) if send_trail or reset else None,
             warnings=warnings,
             failure=failure or self.failure,
             labels=self._labels,
@@ -424,7 +470,7 @@ class ArmRunner:
             return
         t0 = self._t_base
         k0 = round(float(chunk.t[0]) / chunk.dt)
-        # Keep samples on a fixed 10 ms grid (every PLOT_EVERY-th simulation step).
+        # Keep samples on a fixed grid (every PLOT_EVERY-th simulation step).
         first = (-k0) % PLOT_EVERY
         for i in range(first, n, PLOT_EVERY):
             self._chart_t.append(t0 + float(chunk.t[i]))
