@@ -57,7 +57,7 @@ def test_default_frame_plans_the_demo_move_and_previews_it(p2r: Any) -> None:
     assert plan is not None and plan.kind == "independent_joint" and plan.path == "quintic"
     assert np.degrees(plan.theta_goal) == pytest.approx([60.0, 30.0])
     assert plan.p_goal == pytest.approx(ee_pose(p2r, plan.theta_goal).translation)
-    assert f.labels == ("shoulder [rad]", "elbow [rad]")
+    assert f.labels == ("shoulder [mrad]", "elbow [mrad]")
     assert f.plot is not None and len(f.plot) == 3 and f.plot[0].size > 100
     assert f.plot[0][-1] == pytest.approx(3.0)  # 2 s move + 1 s hold
     assert "D_ii(θ) + N² J_m" in f.inertia_md and "Independent joint PD" in f.controller_md
@@ -79,7 +79,7 @@ def test_preview_is_robolab_arm_simulate_of_the_same_move(p2r: Any) -> None:
     assert f.names["max_error"] == pytest.approx(np.abs(traj.errors).max(), rel=1e-12)
     assert f.names["final_error"] == pytest.approx(np.abs(traj.errors[-1]).max(), rel=1e-12)
     idx = np.searchsorted(traj.t, f.plot[0])
-    assert f.plot[1] == pytest.approx(traj.errors[idx, 0], abs=1e-15)
+    assert f.plot[1] == pytest.approx(1e3 * traj.errors[idx, 0], abs=1e-12)
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -123,7 +123,9 @@ def test_labels_of_each_controller(p2r: Any) -> None:
     """Joint controllers chart joint errors in rad; Cartesian control the task axes."""
     for key, label in ARM_CONTROLLERS:
         f = compute_arm({"arm_controller": label}, p2r)
-        want = ("e_x [m]", "e_z [m]") if key == "cartesian" else ("shoulder [rad]", "elbow [rad]")
+        want = (
+            ("e_x [mm]", "e_z [mm]") if key == "cartesian" else ("shoulder [mrad]", "elbow [mrad]")
+        )
         assert f.labels == want
 
 

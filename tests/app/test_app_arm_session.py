@@ -59,7 +59,7 @@ def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> No
     assert p.arm_folder.visible and p.motion_folder.visible and not p.play.visible
     f = session.last_frame
     assert f is not None and f.ok and f.arm is not None and f.arm.ok
-    assert ap.chart_labels == ("shoulder [rad]", "elbow [rad]")
+    assert ap.chart_labels == ("shoulder [mrad]", "elbow [mrad]")
     got = ap.chart.data
     assert len(got) == 3 and np.array_equal(got[0], f.arm.plot[0])
     assert np.array_equal(got[1], f.arm.plot[1])
@@ -126,7 +126,7 @@ def test_reset_then_play_runs_exactly_the_preview(session: Session, settings: di
     k = np.round(np.asarray(t) / 1e-3).astype(int)
     assert t.size > 50 and t[0] == 0.0
     for c, col in enumerate(cols):
-        assert col == pytest.approx(traj.errors[k, c], rel=1e-9, abs=1e-12)
+        assert col == pytest.approx(1e3 * traj.errors[k, c], rel=1e-9, abs=1e-9)
     assert session.internal_errors == [] and r.internal_errors == []
 
 
@@ -141,7 +141,7 @@ def test_controller_switch_while_playing_changes_the_chart_series(session: Sessi
     assert not session.arm_panels.inputs["ij_structure"].visible
     n = r.frames
     assert r.wait_frames(n + 10, 60)
-    assert session.arm_panels.chart_labels == ("e_x [m]", "e_z [m]")
+    assert session.arm_panels.chart_labels == ("e_x [mm]", "e_z [mm]")
     assert len(session.arm_panels.chart.data) == 3
     assert r.plan.kind == "cartesian"
     session.on_arm_play()

@@ -456,7 +456,8 @@ class ArmFrame:
     warnings: tuple[str, ...] = ()
     """Warnings of the design and the preview run."""
     plot: tuple[np.ndarray, ...] | None = None
-    """Preview tracking-error chart data (t, e_1, ..., e_m); None when not computed."""
+    """Preview tracking-error chart data (t [s], e_1, ..., e_m [mrad or mm]); None when not
+    computed."""
     labels: tuple[str, ...] = ()
     """Label of each error series (joint names or task axes with units)."""
     desired_path: np.ndarray | None = None
@@ -683,11 +684,24 @@ def _downsample(n: int, m: int) -> np.ndarray:
     return idx
 
 
+CHART_SCALE = 1000.0
+"""The tracking-error chart shows mrad and mm (errors of a good controller are far below 1 rad
+or 1 m, and uPlot's axis prints two decimals)."""
+
+
 def error_labels(kind: str, labels: Sequence[str]) -> tuple[str, ...]:
-    """Chart labels of the tracking-error columns with their units."""
+    """Chart labels of the tracking-error columns with their units (mrad, mm)."""
     if kind != "cartesian":
-        return tuple(f"{name} [rad]" for name in labels)
-    return tuple(f"e_{a} [{'m' if a in ('x', 'y', 'z') else 'rad'}]" for a in labels)
+        return tuple(f"{name} [mrad]" for name in labels)
+    return tuple(f"e_{a} [{'mm' if a in ('x', 'y', 'z') else 'mrad'}]" for a in labels)
+
+
+def chart_columns(t: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Chart data (t [s], e_1, ... in mrad or mm) from errors E [rad or m], NaN-free."""
+    E = np.asarray(E, dtype=float) * CHART_SCALE
+    cols = [np.asarray(t, dtype=float)]
+    cols += [np.where(np.isfinite(E[:, c]), E[:, c], 0.0) for c in range(E.shape[1])]
+    return tuple(cols)
 
 
 def manipulability_along(robot: Robot, thetas: np.ndarray) -> np.ndarray:
@@ -890,11 +904,7 @@ def _preview_frame(
     plot = None
     labels = error_labels(plan.kind, traj.error_labels)
     if idx.size > 2:
-        cols = [np.asarray(traj.t[idx], dtype=float)]
-        for c in range(E.shape[1]):
-            col = E[idx, c]
-            cols.append(np.where(np.isfinite(col), col, 0.0))
-        plot = tuple(cols)
+        plot = chart_columns(traj.t[idx], E[idx])
     desired = ee_path(
         robot, build_reference(plan, plan.start, 0.0), np.linspace(0, plan.move_time, 60)
     )

@@ -33,7 +33,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .arm_model import ArmPlan, build_reference, error_labels
+from .arm_model import ArmPlan, build_reference, chart_columns, error_labels
 
 __all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
 
@@ -78,7 +78,8 @@ class Tick:
     playing: bool
     """Whether the animation runs."""
     chart: tuple[np.ndarray, ...] | None = None
-    """New tracking-error chart data (t, e_1, ...) when it changed this tick, else None."""
+    """New tracking-error chart data (t [s], e_1, ... [mrad or mm]) when it is due this tick,
+    else None."""
     trail: np.ndarray | None = None
     """New end-effector trail points when it changed this tick, else None."""
     warnings: tuple[str, ...] = ()
@@ -502,8 +503,7 @@ class ArmRunner:
         E = np.array(self._chart_e)
         if E.ndim != 2:
             return None
-        cols = [t] + [np.where(np.isfinite(E[:, c]), E[:, c], 0.0) for c in range(E.shape[1])]
-        return tuple(cols)
+        return chart_columns(t, E)
 
 
 def _same_motion(a: ArmPlan, b: ArmPlan) -> bool:

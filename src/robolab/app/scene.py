@@ -303,11 +303,11 @@ class ArmScene:
         self.goal = scene.add_icosphere("/arm/goal", radius=0.02, color=_C_GOAL)
         """Red ball at the end-effector goal."""
         self.desired = scene.add_line_segments(
-            "/arm/desired", _polyline(np.zeros((2, 3))), colors=_C_DESIRED, thickness=0.006
+            "/arm/desired", _polyline(np.zeros((2, 3))), colors=_C_DESIRED, thickness=0.012
         )
         """Planned end-effector path (green)."""
         self.actual = scene.add_line_segments(
-            "/arm/actual", _polyline(np.zeros((2, 3))), colors=_C_ACTUAL, thickness=0.005
+            "/arm/actual", _polyline(np.zeros((2, 3))), colors=_C_ACTUAL, thickness=0.004
         )
         """Where the end effector went (blue trail)."""
         planar = len(robot.info.task_axes) < 6 or robot.nv < 6

@@ -837,6 +837,16 @@ class Session:
                 gizmo = False
             if scene is not None:
                 scene.show_goal(af.plan.p_goal)
+                if gizmo and snap.get("gizmo_position") is None:
+                    # Gizmo mode chosen before any plan existed: start it at the goal.
+                    with self._lock:
+                        self._values.setdefault(
+                            "gizmo_position", tuple(float(x) for x in af.plan.p_goal)
+                        )
+                        self._values.setdefault("gizmo_wxyz", arm_model.R_to_quat(af.plan.R_goal))
+                    scene.set_gizmo(True, af.plan.p_goal, af.plan.R_goal)
+                elif scene.gizmo.visible != gizmo:
+                    scene.set_gizmo(gizmo)
             if gizmo:
                 # The sliders show the joint target the inverse kinematics found.
                 with self.echo.suppressed():
