@@ -52,7 +52,6 @@ JUMP_REFINE = 0.08
 """A step above this relative size triggers one refinement pass of the gain grid."""
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
-_RECON_TOL = 1e-9  # backward-error bound on the scaled monic coefficients (|b_i| <= 1)
 
 
 @dataclass(frozen=True)
@@ -255,7 +254,7 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 _SQRT3_2 = 0.5 * math.sqrt(3.0)
 
 
-def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Roots of x^3 + a x^2 + b x + c (real 1-D arrays), shape (3, n), real arithmetic only.
 
     One real root r first: depressed cubic t^3 + 3P t + 2Q (x = t - a/3), D = Q^2 + P^3;
@@ -265,8 +264,9 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.
     undepressed cubic restore the relative accuracy the shift by a/3 costs it. Then
     (x - r)(x^2 + q1 x + q0) is deflated backward (from the constant term) when r is the
     largest root and forward when it is the smallest (Wilkinson), so the quadratic's roots
-    keep their relative accuracy too. Also returns the relative residual of the equation
-    the deflation does not enforce (nan/large flags a row for the eigenvalue fallback).
+    keep their relative accuracy too (per-root relative accuracy ~1e-12 over ten decades,
+    see the tests; LAPACK's normwise-stable eigenvalues of a companion matrix give ~1e-6 on
+    the small roots of such rows).
     """
     n = a.shape[0]
     a3 = a * (1.0 / 3.0)
@@ -312,16 +312,7 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.
     out.real[2] = re2
     out.imag[1] = im
     out.imag[2] = -im
-    # residual of the equation the deflation did not enforce: backward leaves the x^2
-    # coefficient q1 - r = a, forward the constant -r q0 = c
-    rq0 = r * q0
-    err = np.where(
-        big,
-        np.abs(q1 - r - a) / (np.abs(a) + np.abs(r) + np.abs(q1)),
-        np.abs(rq0 + c) / (np.abs(c) + np.abs(rq0)),
-    )
-    # a non-finite root anywhere (0 * nan = nan) sends the row to the fallback too
-    return out, err + 0.0 * (re1 + re2 + im)
+    return out
 
 
 def _companion_roots(b: np.ndarray) -> np.ndarray:
@@ -335,15 +326,17 @@ def _companion_roots(b: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(comp).astype(complex, copy=False)
 
 
-def roots_t(at: np.ndarray) -> np.ndarray:
+def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
     """Roots of monic polynomials given column-wise: ``at`` has shape (d, n), row i holding
     the coefficient a_(i+1) of x^(d-1-i) for every polynomial x^d + a_1 x^(d-1) + ... + a_d.
 
     Returns shape (d, n), complex (the gain axis last, contiguous, as the locus works).
-    The batch is scaled by one power of two, s = 2^E x (exact; it only keeps powers of the
-    coefficients from overflowing) and solved in closed form for d <= 3 (quadratic without
+    The polynomials are scaled by powers of two, s = 2^E x (exact; it keeps powers of the
+    coefficients from overflowing), one E for the batch (a locus is one family D + k N) or,
+    with ``per_row``, one per polynomial (unrelated rows of very different size, where one
+    E would underflow the small ones). Solved in closed form for d <= 3 (quadratic without
     cancellation; cubic by one real root, Newton where needed and a stable deflation). A
-    cubic whose deflation residual exceeds 1e-9 (or is not finite) is recomputed with
+    cubic row with a non-finite root (0/0 in a degenerate case) is recomputed with
     ``np.linalg.eigvals``, as are all rows for d >= 4 (Ferrari's quartic loses the small
     roots of badly scaled rows, e.g. a motor's 1e6 1/s electrical pole next to its
     60 1/s mechanical one).
@@ -351,12 +344,25 @@ def roots_t(at: np.ndarray) -> np.ndarray:
     d, n = at.shape
     if d == 0:
         return np.zeros((0, n), dtype=complex)
-    amax = np.abs(at).max(axis=1).tolist()
-    rs = max((m ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
-    if not math.isfinite(rs):
-        raise AnalysisError("the characteristic polynomial's coefficients are not finite")
-    e = math.frexp(rs)[1] if rs > 0 else 0
-    bt = at if e == 0 else at * np.ldexp(1.0, -e * np.arange(1, d + 1))[:, None]
+    powers = np.arange(1, d + 1)
+    if per_row:
+        with np.errstate(divide="ignore"):
+            e = np.frexp(np.abs(at))[1].astype(float)
+        e = np.where(at != 0.0, e, -np.inf) / powers[:, None]
+        big_e = np.ceil(e.max(axis=0))
+        big_e = np.where(np.isfinite(big_e), big_e, 0.0).astype(int)
+        if np.abs(big_e).max() > 1000:
+            raise AnalysisError("the characteristic polynomial's coefficients are not finite")
+        bt = np.ldexp(at, -powers[:, None] * big_e[None, :])
+        scale_out = np.ldexp(1.0, big_e)
+    else:
+        amax = np.abs(at).max(axis=1).tolist()
+        rs = max((m ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
+        if not math.isfinite(rs):
+            raise AnalysisError("the characteristic polynomial's coefficients are not finite")
+        e = math.frexp(rs)[1] if rs > 0 else 0
+        bt = at if e == 0 else at * np.ldexp(1.0, -e * powers)[:, None]
+        scale_out = None if e == 0 else math.ldexp(1.0, e)
     with np.errstate(all="ignore"):
         if d == 1:
             x = (-bt).astype(complex)
@@ -365,13 +371,13 @@ def roots_t(at: np.ndarray) -> np.ndarray:
             x = np.empty((2, n), dtype=complex)
             x.real[0], x.real[1], x.imag[0], x.imag[1] = re1, re2, im, -im
         elif d == 3:
-            x, err = _cubic(bt[0], bt[1], bt[2])
-            bad = ~(err <= _RECON_TOL)
+            x = _cubic(bt[0], bt[1], bt[2])
+            bad = ~np.isfinite(x).all(axis=0)
             if bad.any():
                 x[:, bad] = _companion_roots(bt[:, bad].T).T
         else:
             x = _companion_roots(bt.T).T
-    return x if e == 0 else x * math.ldexp(1.0, e)
+    return x if scale_out is None else x * scale_out
 
 
 def poly_roots(coeffs: np.ndarray) -> np.ndarray:
@@ -379,12 +385,12 @@ def poly_roots(coeffs: np.ndarray) -> np.ndarray:
 
     Returns shape (n, d), complex; the leading coefficient of every row must be nonzero.
     Real roots come out with an exactly zero imaginary part and complex ones as exact
-    conjugate pairs for d <= 3. See :func:`roots_t` for the method.
+    conjugate pairs for d <= 3. Each row is scaled on its own; see :func:`roots_t`.
     """
     c = np.asarray(coeffs, dtype=float)
     if c.shape[1] <= 1:
         return np.zeros((c.shape[0], 0), dtype=complex)
-    return roots_t((c[:, 1:] / c[:, :1]).T).T
+    return roots_t((c[:, 1:] / c[:, :1]).T, per_row=True).T
 
 
 # --------------------------------------------------------------------------------------------
