@@ -398,6 +398,14 @@ def poly_roots(coeffs: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 _PERM_TABLES: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, int]] = {}
+_ARANGE: dict[int, np.ndarray] = {}
+
+
+def _arange(n: int) -> np.ndarray:
+    a = _ARANGE.get(n)
+    if a is None:
+        a = _ARANGE.setdefault(n, np.arange(n))
+    return a
 
 
 def _perm_tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -454,7 +462,7 @@ def match_t(rt: np.ndarray) -> np.ndarray:
         while off < n:
             ids[off:] = comp[ids[off:], ids[:-off]]
             off *= 2
-    return np.take_along_axis(rt, perms[ids].T, axis=0)
+    return rt[perms[ids].T, _arange(n)]
 
 
 def match_branches(r: np.ndarray) -> np.ndarray:
@@ -638,19 +646,20 @@ def _gain_grid(
     if cluster is None:
         deltas = np.geomspace(1e-4, 0.3, per)
         cluster = _CLUSTER.setdefault(per, np.concatenate([1.0 - deltas, [1.0], 1.0 + deltas]))
-    n_base = max(8, n_gains - 3 - cluster.size * len(special))
+    n_base = max(8, n_gains - 2 - cluster.size * len(special))
     unit = _UNIT.get(n_base)
     if unit is None:
         unit = _UNIT.setdefault(n_base, np.linspace(0.0, 1.0, n_base))
-    parts = [k_lo * np.exp(math.log(k_max / k_lo) * unit), np.array([0.0, 1.0, k_max])]
+    base = k_lo * np.exp(math.log(k_max / k_lo) * unit)
+    base[-1] = k_max
+    parts = [base, np.array([0.0, 1.0])]
     parts += [ks * cluster for ks in special]
-    g = np.sort(np.concatenate(parts))
-    keep = np.empty(g.size, dtype=bool)
-    keep[0] = True
-    np.greater(g[1:], g[:-1], out=keep[1:])
-    keep &= g <= k_max
-    g = g[keep]
-    return g, int(np.searchsorted(g, 1.0))
+    g = np.concatenate(parts)
+    g.sort()
+    # drop duplicates (k = 1 can be a special gain: P with K_p = 1/(4 K_m T_m)) and the
+    # cluster points beyond k_max
+    g = g[np.concatenate(([True], g[1:] > g[:-1])) & (g <= k_max)]
+    return g, int(g.searchsorted(1.0))
 
 
 def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
