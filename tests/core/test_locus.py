@@ -325,3 +325,24 @@ def test_improper_loop_is_refused():
 
     with pytest.raises(AnalysisError, match="more poles than zeros"):
         L.root_locus((1.0, 1.0), (1.0, 2.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    mags=st.lists(st.floats(-3, 5), min_size=4, max_size=4),
+    signs=st.lists(st.sampled_from([-1.0, 1.0]), min_size=4, max_size=4),
+    pairs=st.integers(0, 2),
+    ratios=st.lists(st.floats(0.05, 3.0), min_size=2, max_size=2),
+)
+def test_quartic_roots_relative_accuracy_over_eight_decades(mags, signs, pairs, ratios):
+    """Each root of a quartic with roots spanning 1e-3..1e5 (Ferrari + Newton, or the
+    eigenvalue fallback where a row fails its check) comes out to 1e-8 relative."""
+    rr = np.array([s * 10.0**m for s, m in zip(signs, mags, strict=True)], dtype=complex)
+    for k in range(pairs):
+        w = rr[2 * k].real * ratios[k]
+        rr[2 * k], rr[2 * k + 1] = rr[2 * k] + 1j * w, rr[2 * k] - 1j * w
+    sep = min(abs(rr[i] - rr[j]) / max(abs(rr[i]), abs(rr[j])) for i in range(4) for j in range(i))
+    assume(sep > 1e-2)
+    c = np.real(np.poly(rr))
+    got = L.poly_roots(c[None, :])[0]
+    assert match_error(got, rr) <= 1e-8

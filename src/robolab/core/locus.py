@@ -6,11 +6,12 @@ from 0; k = 1 is the current design. With L(s) = K(s) G(s) = N(s)/D(s) the roots
 
     P_k(s) = D(s) + k N(s).                                               (176.20, 176.31, 176.47)
 
-Speed: LAPACK's ``eigvals`` costs ~2 us per 3x3 companion matrix, too slow for 300 gains in a
-1 ms budget, so :func:`poly_roots` solves degrees 1-3 in closed form, vectorised over all
-gains (quadratic without cancellation; cubic by one real root and a stable deflation), and
-checks every cubic row's factorisation; failing rows and degree 4 (a Motor under PID) go to
-``np.linalg.eigvals``.
+Speed: LAPACK's ``eigvals`` costs ~2 us per 3x3 companion matrix (measured: 0.6 ms for 300
+gains, 1.1 ms for 300 4x4), too slow for a 1 ms budget, so :func:`roots_t` solves degrees
+1-4 in closed form, vectorised over all gains (quadratic without cancellation; cubic by one
+real root and a stable deflation; quartic by Ferrari polished by Newton and checked per
+root); the few rows a check rejects go to ``np.linalg.eigvals``. Branches are matched
+between neighbouring gains by scoring all d! permutations at once (:func:`match_t`).
 """
 
 from __future__ import annotations
@@ -214,8 +215,16 @@ def rootlist(p: Poly) -> list[complex]:
     elif len(q) <= 4:
         rest = _roots_small(q)
     else:
-        rest = np.roots(q).astype(complex).tolist()
+        # companion matrix eigenvalues, as np.roots, without its Python-level overhead
+        d = len(q) - 1
+        comp = np.zeros((d, d))
+        comp[0] = np.array(q[1:]) * (-1.0 / q[0])
+        comp[_SUB.get(d) or (np.arange(1, d), np.arange(d - 1))] = 1.0
+        rest = np.linalg.eigvals(comp).astype(complex).tolist()
     return rest + [0j] * n_zero
+
+
+_SUB = {d: (np.arange(1, d), np.arange(d - 1)) for d in range(2, 16)}
 
 
 def roots(p) -> np.ndarray:
@@ -315,6 +324,76 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cubic_max_real(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The largest real root of x^3 + a x^2 + b x + c (real 1-D arrays, Cardano / Viete)."""
+    a3 = a * (1.0 / 3.0)
+    aa = a3 * a3
+    big_p = b * (1.0 / 3.0) - aa
+    big_q = 0.5 * c + a3 * (aa - 0.5 * b)
+    disc = big_q * big_q + big_p * big_p * big_p
+    u = np.cbrt(-big_q - np.copysign(np.sqrt(np.abs(disc)), big_q))
+    t = u - big_p / u
+    three = disc < 0.0
+    if three.any():
+        idx = np.flatnonzero(three)
+        m = np.sqrt(-big_p[idx])
+        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) * (1.0 / 3.0)
+        t[idx] = 2.0 * m * np.cos(theta)
+    return t - a3
+
+
+def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of x^4 + b1 x^3 + b2 x^2 + b3 x + b4 (rows of ``bt``), shape (4, n), and a bad-row
+    mask.
+
+    Ferrari: with y = x + b1/4, y^4 + p y^2 + q y + r = (y^2 + al y + be)(y^2 - al y + ga),
+    A = al^2 the largest real root of A^3 + 2p A^2 + (p^2 - 4r) A - q^2 (>= 0), be, ga =
+    (p + A -/+ q/al)/2. The shift costs small roots of badly scaled rows their relative
+    accuracy, so two Newton steps on the undepressed quartic follow. A row is bad (for the
+    eigenvalue fallback) unless every root has a componentwise backward error below 1e-10
+    (|p(x)| <= 1e-10 sum |b_i| |x|^(4-i)) and the roots' product matches b4 to 1e-8, which
+    catches two roots converging onto one.
+    """
+    b1, b2, b3, b4 = bt
+    n = b1.shape[0]
+    a4 = 0.25 * b1
+    aa = a4 * a4
+    p = b2 - 6.0 * aa
+    q = b3 - 2.0 * a4 * b2 + 8.0 * aa * a4
+    r = b4 - a4 * b3 + aa * b2 - 3.0 * aa * aa
+    big_a = np.maximum(_cubic_max_real(2.0 * p, p * p - 4.0 * r, -q * q), 0.0)
+    al = np.sqrt(big_a)
+    general = al > 1e-9 * (np.abs(p) + np.sqrt(np.abs(r)) + 1e-300)
+    q_al = q / np.where(general, al, 1.0)
+    pa = p + big_a
+    x = np.empty((4, n), dtype=complex)
+    re1, re2, im = _quadratic(al, 0.5 * (pa - q_al))
+    x.real[0], x.real[1], x.imag[0], x.imag[1] = re1, re2, im, -im
+    re1, re2, im = _quadratic(-al, 0.5 * (pa + q_al))
+    x.real[2], x.real[3], x.imag[2], x.imag[3] = re1, re2, im, -im
+    if not general.all():
+        # (nearly) biquadratic, q ~ 0: y^2 = z with z^2 + p z + r = 0
+        idx = np.flatnonzero(~general)
+        re1, re2, im = _quadratic(p[idx], r[idx])
+        sz0 = np.sqrt(re1 + 1j * im)
+        sz1 = np.sqrt(re2 - 1j * im)
+        x[:, idx] = np.stack([sz0, -sz0, sz1, -sz1])
+    x -= a4
+    for _ in range(2):
+        f = (((x + b1) * x + b2) * x + b3) * x + b4
+        df = ((4.0 * x + 3.0 * b1) * x + 2.0 * b2) * x + b3
+        step = f / np.where(df != 0.0, df, 1.0)
+        x = np.where(df != 0.0, x - step, x)
+    ax = np.abs(x)
+    f = np.abs((((x + b1) * x + b2) * x + b3) * x + b4)
+    mag = (((ax + np.abs(b1)) * ax + np.abs(b2)) * ax + np.abs(b3)) * ax + np.abs(b4)
+    prod = x[0] * x[1] * x[2] * x[3]
+    bad = ~(
+        (f <= 1e-10 * mag).all(axis=0) & (np.abs(prod - b4) <= 1e-8 * (np.abs(b4) + np.abs(prod)))
+    )
+    return x, bad
+
+
 def _companion_roots(b: np.ndarray) -> np.ndarray:
     """Roots of the monic rows x^d + b_1 x^(d-1) + ... + b_d by eigenvalues (fallback)."""
     n, d = b.shape
@@ -335,11 +414,11 @@ def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
     coefficients from overflowing), one E for the batch (a locus is one family D + k N) or,
     with ``per_row``, one per polynomial (unrelated rows of very different size, where one
     E would underflow the small ones). Solved in closed form for d <= 3 (quadratic without
-    cancellation; cubic by one real root, Newton where needed and a stable deflation). A
-    cubic row with a non-finite root (0/0 in a degenerate case) is recomputed with
-    ``np.linalg.eigvals``, as are all rows for d >= 4 (Ferrari's quartic loses the small
-    roots of badly scaled rows, e.g. a motor's 1e6 1/s electrical pole next to its
-    60 1/s mechanical one).
+    cancellation; cubic by one real root, Newton where needed and a stable deflation;
+    quartic by Ferrari and two Newton steps, see :func:`_quartic`). A cubic row with a
+    non-finite root (0/0 in a degenerate case) and a quartic row that fails its
+    backward-error check are recomputed with ``np.linalg.eigvals``, as are all rows for
+    d >= 5.
     """
     d, n = at.shape
     if d == 0:
@@ -373,6 +452,10 @@ def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
         elif d == 3:
             x = _cubic(bt[0], bt[1], bt[2])
             bad = ~np.isfinite(x).all(axis=0)
+            if bad.any():
+                x[:, bad] = _companion_roots(bt[:, bad].T).T
+        elif d == 4:
+            x, bad = _quartic(bt)
             if bad.any():
                 x[:, bad] = _companion_roots(bt[:, bad].T).T
         else:
