@@ -12,9 +12,9 @@ dataclasses in :mod:`.response`; they are re-exported here unchanged.
 The numbers come from: the closed-loop polynomial P = D_K D_G + N_K N_G (176.19, 176.29,
 176.46 for the reduced plant; the same with the full motor's third-order denominator), its
 roots (poles) and those of N_K N_G (zeros, 176.30); the root locus of 1 + k K G
-(:mod:`.locus`); exact zero-order-hold samples of the closed-loop state model
-(:mod:`.response`) for the step (176.9), the motor voltage (176.11) and the load
-disturbance.
+(:mod:`.locus`); exact samples (sums of modes, or zero-order hold of the closed-loop state
+model, :mod:`.response`) of the step (176.9), the motor voltage (176.11) and the load
+disturbance responses.
 """
 
 from __future__ import annotations

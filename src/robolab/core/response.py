@@ -17,15 +17,23 @@ e_m at t = 0 (E_m/Theta_d = K/(1 + K G) is improper by one degree for PD/PID). T
 moves the plant state by K_D b_u at t = 0+; for t > 0 the regular part is
 e_m = K_p (theta_d - theta) - K_D w + K_I z with z' = theta_d - theta.
 
-Sampling: with the inputs held constant (steps) the zero-order-hold discretisation
-x_(k+1) = Ad x_k + Bd u is exact, so one ``expm`` of the augmented matrix [[A, B], [0, 0]] h
-gives every sample; the N samples come from log2(N) doublings (batched matrix products) of
-the powers of that matrix instead of a Python loop over N steps.
+Sampling, two exact paths:
+
+- modal (used whenever the closed-loop poles are distinct and nonzero): partial fractions
+  N(s)/(s P(s)) = final/s + sum_i c_i/(s - p_i) give every step response as
+  final + sum_i c_i e^(p_i t) (:func:`modal_coefficients`). With the poles from
+  :func:`.locus.roots` (full relative accuracy per root) this stays exact for stiff loops,
+  where a matrix exponential loses ~eps x |p_fast|/|p_slow| in the slow mode;
+- zero-order hold (repeated or zero poles, where residues blow up): with the inputs held
+  constant (steps) x_(k+1) = Ad x_k + Bd u is exact, so one ``expm`` of the augmented matrix
+  [[A, B], [0, 0]] h gives every sample; the N samples come from log2(N) doublings (batched
+  matrix products) of the powers of that matrix instead of a Python loop over N steps.
 
 Metrics follow python-control's ``step_info`` conventions (2 % of the final value, last
 time outside the band; 10-90 % rise; overshoot relative to the final value) but are refined
-between samples with the cubic Hermite interpolant of y and its exact derivative (the speed
-state), so they do not carry the grid's resolution error.
+between samples with the cubic Hermite interpolant of y and its exact derivative, and then
+by Newton steps on the exact modal sum when Hermite's error bound is above 1e-8 (coarse
+grids, lightly damped loops), so they do not carry the grid's resolution error.
 """
 
 from __future__ import annotations
