@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
 from collections.abc import Iterator
+from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 from typing import Any
 
@@ -94,7 +96,9 @@ def test_parse_sets_rejects_unknown_names_listing_the_valid_ones() -> None:
     """An unknown --set name gets a message naming every studio input."""
     with pytest.raises(ParameterError) as exc:
         shot.parse_sets(["Kp=2", "Kx=1"])
-    assert str(exc.value) == (f"unknown input 'Kx' for --set; valid names: {', '.join(DEFAULTS)}")
+    names = shot.input_names()
+    assert names[: len(DEFAULTS)] == tuple(DEFAULTS)
+    assert str(exc.value) == f"unknown input 'Kx' for --set; valid names: {', '.join(names)}"
     with pytest.raises(ParameterError) as exc:
         shot.parse_sets(["Kp"])
     assert str(exc.value) == "--set wants NAME=VALUE (got 'Kp')"
@@ -105,7 +109,7 @@ def test_cli_unknown_set_name_exits_2_with_the_valid_names(tmp_path: Path) -> No
     """`robolab shot --set Kx=1` exits 2 before starting anything and lists valid names."""
     r = run_cli("--set", "Kx=1", "--out", str(tmp_path / "x.png"))
     assert r.returncode == 2
-    assert f"valid names: {', '.join(DEFAULTS)}" in r.stderr
+    assert f"valid names: {', '.join(shot.input_names())}" in r.stderr
     assert not (tmp_path / "x.png").exists()
 
 
@@ -124,16 +128,32 @@ def test_cli_without_chromium_says_how_to_install_it(tmp_path: Path) -> None:
     assert r.stderr.strip() == f"robolab shot: {br.INSTALL_HINT}"
 
 
-@pytest.fixture
-def session() -> Iterator[Session]:
+@contextmanager
+def headless_session(robot: str) -> Iterator[Session]:
     """A studio session on a real ViserServer (no browser): the widgets --set is checked on."""
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    s = Session(server, robot=resolve_robot("single_link"), name="shot-test")
+    with redirect_stdout(io.StringIO()):  # viser's banner
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    s = Session(server, robot=resolve_robot(robot), name="shot-test")
     try:
         yield s
     finally:
         s.close()
-        server.stop()
+        with redirect_stdout(io.StringIO()):
+            server.stop()
+
+
+@pytest.fixture
+def session() -> Iterator[Session]:
+    """A single_link session (single-joint panels only)."""
+    with headless_session("single_link") as s:
+        yield s
+
+
+@pytest.fixture
+def arm_session() -> Iterator[Session]:
+    """A planar_2r session (single-joint and multi-joint panels)."""
+    with headless_session("planar_2r") as s:
+        yield s
 
 
 @pytest.mark.parametrize(
@@ -150,6 +170,11 @@ def session() -> Iterator[Session]:
             {"Kp": "2"},
             "Kp is designed from the specs in gain mode 'from specs'; add --set "
             "gain_mode=manual to type the gains",
+        ),
+        (
+            {"arm_controller": "computed_torque"},
+            "input 'arm_controller' belongs to the multi-joint panels: use a robot with two "
+            "or more joints (e.g. --robot planar_2r)",
         ),
     ],
 )
@@ -188,6 +213,21 @@ def test_set_values_are_typed_for_the_session(session: Session) -> None:
     v = session.values()
     assert (v["overshoot_pct"], v["gain_mode"], v["Kp"]) == (10.0, "manual", "2.5")
     assert session.last_frame is not None and session.last_frame.gains.Kp == 2.5
+
+
+def test_arm_values_are_checked_on_a_multi_joint_robot(arm_session: Session) -> None:
+    """On planar_2r the arm inputs are known: keys become labels, joint 3 does not exist."""
+    typed = shot.typed_values(
+        arm_session, {"arm_controller": "computed_torque", "move_time": "3", "target_1": "45"}
+    )
+    assert typed == {"arm_controller": "Computed torque", "move_time": 3.0, "target_1": 45.0}
+    with pytest.raises(ParameterError) as exc:
+        shot.typed_values(arm_session, {"target_3": "10"})
+    assert str(exc.value) == "input 'target_3' is not in this studio's panels"
+    with pytest.raises(ParameterError) as exc:
+        shot.typed_values(arm_session, {"arm_controller": "foo"})
+    assert str(exc.value).startswith("arm_controller must be one of ")
+    assert str(exc.value).endswith(" (got 'foo')")
 
 
 # -- pictures (browser) -----------------------------------------------------------------------

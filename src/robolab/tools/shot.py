@@ -7,7 +7,8 @@ robot drawn; no fixed sleep), hides the software-rendering toast and saves the p
 
 ``--set NAME=VALUE`` goes through the session API (``Session.apply``, the call a lesson step
 uses): the widgets show the new values and the session's worker recomputes exactly as in
-class. Names are the keys of :data:`robolab.app.model.DEFAULTS`; values are parsed as
+class. Names are the keys of :data:`robolab.app.model.DEFAULTS` and, for robots with two or
+more joints, the arm panels' ``robolab.app.arm_model.ARM_INPUTS``; values are parsed as
 booleans, numbers or text and checked against the widget first (slider range, dropdown
 options), so a bad value is a clear message, not a broken picture. Nothing is evaluated.
 
@@ -57,10 +58,13 @@ _FALSE = ("false", "no", "off")
 
 
 def input_names() -> tuple[str, ...]:
-    """Names ``--set`` accepts: the studio's inputs (keys of ``robolab.app.model.DEFAULTS``)."""
+    """Names ``--set`` accepts: the studio's inputs, i.e. the keys of
+    ``robolab.app.model.DEFAULTS`` then the multi-joint panels' ``ARM_INPUTS``."""
     from ..app.model import DEFAULTS
 
-    return tuple(DEFAULTS)
+    names = list(DEFAULTS)
+    names += [k for k in _arm_inputs() if k not in names]
+    return tuple(names)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -114,6 +118,23 @@ def parse_sets(items: Sequence[str], names: Sequence[str] | None = None) -> dict
     return out
 
 
+def _arm_inputs() -> tuple[str, ...]:
+    try:
+        from ..app.arm_model import ARM_INPUTS
+    except ImportError:  # a studio without the multi-joint panels
+        return ()
+    return tuple(ARM_INPUTS)
+
+
+def _arm_label(name: str, raw: str) -> str:
+    """The dropdown label of an arm choice given by key or label (KeyError if none)."""
+    try:
+        from ..app.arm_model import label_of
+    except ImportError as exc:
+        raise KeyError(raw) from exc
+    return str(label_of(name, raw))
+
+
 def _ordered(values: Mapping[str, Any]) -> list[tuple[str, Any]]:
     first = [(k, values[k]) for k in ORDER_FIRST if k in values]
     return first + [(k, v) for k, v in values.items() if k not in ORDER_FIRST]
@@ -145,11 +166,20 @@ def typed_values(session: Any, values: Mapping[str, str]) -> dict[str, Any]:
     from ..app.model import GAIN_MODES
     from ..app.presets import preset_by_name
 
-    p = session.panels
+    # The single-joint panels, then the multi-joint ones (only for robots with 2+ joints).
+    groups = [session.panels]
+    arm = getattr(session, "arm_panels", None)
+    if arm is not None:
+        groups.append(arm)
+    fields: dict[str, Any] = {}
+    inputs: dict[str, Any] = {}
+    for g in groups:
+        fields.update(g.fields)
+        inputs.update(g.inputs)
     mode = str(session.values().get("gain_mode", GAIN_MODES[0]))
     out: dict[str, Any] = {}
     for name, raw in _ordered(values):
-        if name in p.fields:
+        if name in fields:
             if name in _GAIN_FIELDS and mode != GAIN_MODES[1]:
                 raise ParameterError(
                     f"{name} is designed from the specs in gain mode {mode!r}; add "
@@ -158,15 +188,26 @@ def typed_values(session: Any, values: Mapping[str, str]) -> dict[str, Any]:
                 )
             out[name] = raw
             continue
-        handle = p.inputs.get(name)
+        handle = inputs.get(name)
         if handle is None:
+            if arm is None and name in _arm_inputs():
+                raise ParameterError(
+                    f"input {name!r} belongs to the multi-joint panels: use a robot with two "
+                    "or more joints (e.g. --robot planar_2r)",
+                    name,
+                )
             raise ParameterError(f"input {name!r} is not in this studio's panels", name)
         kind = type(handle).__name__
         if kind.startswith("GuiDropdown"):
             options = tuple(str(o) for o in handle.options)
+            # A key names the same choice as its label: "ctms" for the CTMS preset,
+            # "computed_torque" for an arm controller.
             if name == "preset":
-                with suppress(KeyError):  # a key such as "ctms" names the same preset
+                with suppress(KeyError):
                     raw = preset_by_name(raw).name
+            elif arm is not None:
+                with suppress(KeyError):
+                    raw = _arm_label(name, raw)
             choice = _dropdown_choice(name, raw, options)
             if name == "gain_mode":
                 mode = choice
