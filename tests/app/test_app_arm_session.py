@@ -12,6 +12,7 @@ import io
 import math
 import threading
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -420,3 +421,112 @@ def test_apply_refuses_arm_inputs_for_a_single_joint(server: viser.ViserServer) 
             s.apply({"arm_controller": "computed_torque"})
     finally:
         s.close()
+
+
+def test_design_tab_shows_a_joints_single_joint_design(session: Session) -> None:
+    """Choosing a joint loads its plant: the Design tab's gains are that joint's arm gains."""
+    from robolab.arm import IndependentJoint, motor_for_joint
+
+    plan = session.runner.plan
+    session.arm_panels.design_joint.value = "elbow"
+    assert session.wait_settled(120)
+    f = session.last_frame
+    assert f.ok and f.motor is not None and f.gains is not None
+    want = motor_for_joint(plan.robot, 1, plan.start, plan.drives[1])
+    assert f.motor.J_l == pytest.approx(want.J_l, rel=1e-5)
+    assert f.motor.r == pytest.approx(1 / 100) and f.motor.L == 0.0
+    assert f.spec.settling_time == pytest.approx(0.2)
+    law = IndependentJoint(spec=f.spec, controller="PD").make(
+        plan.robot, plan.drives, 1e-3, plan.start
+    )
+    assert f.gains.Kp == pytest.approx(law.gains[1].Kp, rel=1e-5)
+    assert f.gains.Kd == pytest.approx(law.gains[1].Kd, rel=1e-5)
+    assert "Joint elbow of planar_2r" in session.panels.preset_note.content
+    assert session.internal_errors == []
+
+
+def test_a_user_urdf_robot_gets_the_arm_studio(server: viser.ViserServer, tmp_path: Any) -> None:
+    """--robot PATH.urdf with two joints: arm studio, its name in the robot menu, and it
+    comes back after switching away (the file is read once, at start-up)."""
+    import shutil
+
+    from robolab.arm import assets_dir, load_robot
+
+    path = tmp_path / "myarm.urdf"
+    shutil.copy(assets_dir() / "planar_2r.urdf", path)
+    robot = load_robot(path)
+    s = Session(server, robot=robot, name="user")
+    try:
+        assert s.wait_settled(120)
+        assert s.arm and s.robot_names[-1] == "myarm"
+        assert s.last_frame.arm.ok
+        s.panels.robot_choice.value = "single_link"
+        assert s.wait_settled(120) and not s.arm
+        s.panels.robot_choice.value = "myarm"
+        assert s.wait_settled(120)
+        assert s.robot_model is robot and s.arm
+        assert s.internal_errors == []
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize(
+    ("position", "wxyz"),
+    [
+        ((math.nan, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)),
+        ((1e9, 0.0, 0.5), (1.0, 0.0, 0.0, 0.0)),
+        (("a", "b", "c"), (1.0, 0.0, 0.0, 0.0)),
+        ((0.3, 0.07, 0.9), (0.0, 0.0, 0.0, 0.0)),
+        ((0.3, 0.07), (1.0, 0.0, 0.0, 0.0)),
+    ],
+    ids=["nan", "huge", "text", "zero-quaternion", "two-numbers"],
+)
+def test_gizmo_fed_bad_poses_gives_a_message(session: Session, position: Any, wxyz: Any) -> None:
+    """A gizmo pose with NaN, 1e9 m, text, a zero quaternion or 2 numbers: target message."""
+    session.panels.inputs["target_mode"].value = "3D gizmo (end effector)"
+    assert session.wait_settled(120)
+    plan = session.runner.plan
+    session.on_gizmo(position, wxyz)
+    assert session.wait_settled(120)
+    msg = session.panels.messages["target"]
+    assert msg.visible and msg.content.startswith("⚠ gizmo ")
+    assert session.runner.plan is plan
+    assert session.internal_errors == []
+
+
+def test_a_real_websocket_client_gets_its_own_live_arm() -> None:
+    """A viser client (the benchmark's headless one) opens a session through the studio's
+    on_client_connect; playing its arm sends it frames; closing it frees the session."""
+    from robolab.app import Studio
+    from robolab.app.bench_arm import HeadlessClient
+
+    studio = Studio(host="127.0.0.1", port=0, robot="planar_2r")
+    try:
+        client = HeadlessClient(studio.url)
+        (s,) = studio.wait_sessions(1, 120)
+        assert s.wait_settled(120) and s.arm
+        m0, b0 = client.counts()
+        s.on_arm_play()
+        assert s.runner.wait_frames(30, 60)
+        s.runner.pause()
+        assert s.runner.idle(30)
+        m1, b1 = client.counts()
+        assert m1 > m0 and b1 > b0
+        client.close()
+        assert studio.wait_no_sessions(60)
+        runner = s.runner
+        runner._thread.join(30)  # the studio closes the session right after removing it
+        assert s.closed and not runner.alive
+        assert s.internal_errors == []
+    finally:
+        studio.stop()
+
+
+def test_benchmark_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    """python -m robolab.app.bench_arm runs and prints the baseline and one session line."""
+    from robolab.app.bench_arm import main
+
+    assert main(["--robot", "planar_2r", "--sessions", "1", "--seconds", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "baseline pose update: ViserUrdf.update_cfg" in out
+    assert " 1 session(s): " in out and "frames/s per session" in out

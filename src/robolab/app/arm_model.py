@@ -508,7 +508,10 @@ def _drives(robot: Robot, gear_ratio: float, saturate: bool) -> tuple[Drive, ...
 
 
 def _quat_to_R(wxyz: Sequence[float]) -> np.ndarray:
-    w, x, y, z = (float(v) for v in wxyz)
+    try:
+        w, x, y, z = (float(v) for v in wxyz)
+    except (TypeError, ValueError):
+        w = x = y = z = math.nan
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not (n > 0 and math.isfinite(n)):
         raise ParameterError("gizmo orientation must be a finite non-zero quaternion", "gizmo")
@@ -795,7 +798,10 @@ def compute_arm(inputs: Mapping[str, Any], robot: Robot, *, preview: bool = True
         speed = _number("playback speed", values.get("speed", 1.0), high=10)
         theta_goal = _joint_goal(values, robot)
         if mode == "gizmo" and values.get("gizmo_position") is not None:
-            pos = np.array(values["gizmo_position"], dtype=float).reshape(-1)
+            try:
+                pos = np.array(values["gizmo_position"], dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                pos = np.full(1, np.nan)
             if pos.shape != (3,) or not np.all(np.isfinite(pos)) or np.abs(pos).max() > 100:
                 raise ParameterError(
                     f"gizmo position must be 3 finite numbers within 100 m (got {pos.tolist()})",

@@ -38,10 +38,12 @@ from .panels import Echo, LogField
 if TYPE_CHECKING:
     from ..arm import Robot
 
-__all__ = ["CHART_TITLE", "ArmPanels", "build_arm_panels", "chart_series"]
+__all__ = ["CHART_TITLE", "DESIGN_MOTOR_PANEL", "ArmPanels", "build_arm_panels", "chart_series"]
 
 CHART_TITLE = "Tracking error e(t)"
 """Title of the arm's tracking-error chart."""
+DESIGN_MOTOR_PANEL = "the Motor panel's motor"
+"""First entry of the "Design tab shows" dropdown (the Motor panel as typed)."""
 
 _COLOURS = (
     "#1f77b4",
@@ -90,6 +92,8 @@ class ArmPanels:
     """Effective inertia at the current configuration (updated while the arm moves)."""
     result: viser.GuiMarkdownHandle
     """Preview results and warnings."""
+    design_joint: Any
+    """Dropdown that loads a joint's plant into the Motor panel (the Design tab)."""
     live: viser.GuiMarkdownHandle
     """Live readout: time, error, manipulability, singularity warning."""
     play: viser.GuiButtonHandle
@@ -253,6 +257,17 @@ def build_arm_panels(
         with inertia_folder:
             inertia_readout = keep(gui.add_markdown(""))
             inertia_live = keep(gui.add_markdown(""))
+            design_joint = keep(
+                gui.add_dropdown(
+                    "Design tab shows",
+                    (DESIGN_MOTOR_PANEL, *robot.joint_names),
+                    initial_value=DESIGN_MOTOR_PANEL,
+                    hint="Load a joint's plant (its drive with J_l = D_ii(θ) at home, L = 0) "
+                    "and the arm's error-dynamics spec into the Motor and Specs panels: the "
+                    "Design tab then shows that joint's single-joint design, root locus and "
+                    "step response -- the loop the independent-joint controller runs.",
+                )
+            )
     with motion_folder:
         play = keep(gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY))
         reset = keep(gui.add_button("Reset", icon=viser.Icon.REFRESH))
@@ -310,6 +325,7 @@ def build_arm_panels(
         inertia_readout=inertia_readout,
         inertia_live=inertia_live,
         result=result,
+        design_joint=design_joint,
         live=live,
         play=play,
         reset=reset,

@@ -9,7 +9,10 @@ changing) and, for ``--seconds``, the benchmark counts
 - the animation frames each session pushed per second (target: :data:`~robolab.app.
   arm_runner.FPS` = 30; the ratio to it is printed),
 - the websocket messages and bytes each client received per second,
-- the process CPU time per pushed frame (all threads: simulation, posing, plots, viser).
+- the process CPU time per pushed frame (all threads: simulation, posing, plots, viser);
+
+and with ``--browser N`` how many distinct robot poses per second N real Chromium pages
+applied to their three.js scene (the frame rate a student sees, at most the page's own).
 
 As the baseline measured in the same run it times one pose update both ways on a server
 with no client: viser's ``ViserUrdf.update_cfg`` (yourdfpy forward kinematics on the shared
@@ -180,6 +183,58 @@ def _run(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> dict[
         studio.wait_no_sessions(30)
 
 
+_COUNT_POSES_JS = """([ms]) => new Promise(resolve => {
+  // Distinct poses of the robot's moving frames that the page applied over `ms` ms.
+  const m = window.__viserMutable;
+  const names = Object.keys(m.nodeRefFromName).filter(n => n.startsWith('/robot/visual/'));
+  const key = () => names.map(n => {
+    const q = m.nodeRefFromName[n].quaternion; return [q.w, q.x, q.y, q.z].join(',');
+  }).join(';');
+  let last = key(), n = 0;
+  const t0 = performance.now();
+  const poll = () => {
+    const k = key();
+    if (k !== last) { n++; last = k; }
+    if (performance.now() - t0 < ms) setTimeout(poll, 4); else resolve(n);
+  };
+  poll();
+})"""
+
+
+def _browser(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> list[float]:
+    """Poses per second that each of ``n`` Chromium pages applied while the arms played."""
+    from ..tools import browser as br
+
+    with br.chromium_browser() as chromium:
+        pages = []
+        try:
+            for _ in range(n):
+                page = br.new_page(chromium)
+                page.goto(studio.url, timeout=180_000)
+                pages.append(page)
+            sessions = studio.wait_sessions(n, timeout=180)
+            for s in sessions:
+                s.apply(settings)
+            for s, page in zip(sessions, pages, strict=True):
+                s.wait_settled(180)
+                br.wait_until_ready(page, timeout_s=300, min_frame=s.frames)
+                s.on_arm_reset()
+                s.runner.idle(30)
+            for s in sessions:
+                s.on_arm_play()
+            time.sleep(0.5)
+            # Each page counts for the same window (the evaluations run one after another,
+            # so the windows overlap only partly; each is a full window of playing arms).
+            rates = [page.evaluate(_COUNT_POSES_JS, [1000.0 * seconds]) / seconds for page in pages]
+            for s in sessions:
+                s.runner.pause()
+            return rates
+        finally:
+            for page in pages:
+                page.context.close()
+            studio.wait_no_sessions(30)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one line per session count."""
     ap = argparse.ArgumentParser(prog="python -m robolab.app.bench_arm", description=__doc__)
@@ -192,6 +247,12 @@ def main(argv: list[str] | None = None) -> int:
         "--controller",
         default="computed_torque",
         help="arm controller key: independent_joint, computed_torque or cartesian",
+    )
+    ap.add_argument(
+        "--browser",
+        default="",
+        help="also count poses applied per second in N Chromium pages, e.g. --browser 1,2 "
+        "(headless SwiftShader rendering shares the CPU with the studio)",
     )
     args = ap.parse_args(argv)
     counts = [int(x) for x in args.sessions.split(",") if x.strip()]
@@ -215,6 +276,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r['fps_min']:5.1f}; ratio to the {FPS:g} fps target {r['ratio']:.2f}), "
                 f"{r['msgs']:5.1f} messages and {r['kbytes']:6.1f} kB/s per client, "
                 f"{r['cpu_ms']:.2f} ms CPU per frame, process CPU {100 * r['cpu_share']:.0f} %"
+            )
+        for n in [int(x) for x in args.browser.split(",") if x.strip()]:
+            rates = _browser(studio, n, args.seconds, settings)
+            print(
+                f"{n:2d} browser page(s): {statistics.mean(rates):5.1f} poses/s applied per "
+                f"page (slowest {min(rates):5.1f}; ratio to the {FPS:g} fps target "
+                f"{min(rates) / FPS:.2f})"
             )
     finally:
         studio.stop()

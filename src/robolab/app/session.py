@@ -496,9 +496,52 @@ class Session:
         with self._lock:
             if self.arm_panels is None:
                 return
-            self._values["gizmo_position"] = tuple(float(x) for x in position)
-            self._values["gizmo_wxyz"] = tuple(float(x) for x in wxyz)
+            # Recorded as sent; compute_arm checks them (a message, never an exception).
+            self._values["gizmo_position"] = tuple(position)
+            self._values["gizmo_wxyz"] = tuple(wxyz)
             self._bump()
+
+    def on_design_joint(self) -> None:
+        """Load the chosen joint's plant and the arm's spec into the Motor and Specs panels.
+
+        The plant is :func:`robolab.arm.motor_for_joint` at the start configuration with the
+        arm's drive (J_l = D_ii(theta), r = 1/N, L = 0), the structure the arm's joint loops
+        use and gains from the specs: the Design tab then analyses the loop the
+        independent-joint controller runs on that joint (176.4).
+        """
+        if self.echo.active or self._closed:
+            return
+        ap = self.arm_panels
+        frame = self._arm_frame
+        if ap is None:
+            return
+        name = str(ap.design_joint.value)
+        if name not in ap.robot.joint_names:
+            return
+        plan = frame.plan if frame is not None else None
+        if plan is None or plan.robot is not ap.robot:
+            msg = self.panels.messages["arm"]
+            msg.content = "⚠ fix the arm inputs first: the joint's plant needs its drive"
+            msg.visible = True
+            return
+        from ..arm import motor_for_joint
+
+        j = ap.robot.joint_names.index(name)
+        motor = motor_for_joint(ap.robot, j, plan.start, plan.drives[j])
+        with self._lock:
+            v = dict(self._values)
+        settings: dict[str, Any] = {f: fmt(getattr(motor, f)) for f in MOTOR_FIELDS}
+        settings["overshoot_pct"] = float(v.get("arm_overshoot_pct", 5.0))
+        settings["settling_time"] = str(v.get("arm_settling_time", "0.2"))
+        settings["controller"] = str(v.get("ij_structure", "PD")).upper()
+        settings["gain_mode"] = GAIN_MODES[0]
+        settings["full"] = True
+        self.apply(settings)
+        self.panels.preset_note.content = (
+            f"<small>Joint {html.escape(name)!s} of {html.escape(ap.robot.name)}: its drive "
+            f"(N = {plan.drives[j].gear_ratio:g}, J_m, B_m, K_t, K_b, R) with J_l = D_ii(θ) = "
+            f"{motor.J_l:.4g} kg m² at home, L = 0 (176.1, 176.5-176.8).</small>"
+        )
 
     def on_arm_play(self) -> None:
         """Play or pause the arm's live simulation."""
@@ -680,6 +723,7 @@ class Session:
         for key, fld in ap.fields.items():
             fld.text.on_update(self._safe(lambda _e, k=key: self.on_field_text(k)))
             fld.slider.on_update(self._safe(lambda _e, k=key: self.on_field_slider(k)))
+        ap.design_joint.on_update(self._safe(lambda _e: self.on_design_joint()))
         ap.play.on_click(self._safe(lambda _e: self.on_arm_play()))
         ap.reset.on_click(self._safe(lambda _e: self.on_arm_reset()))
         apply_visibility(ap, self._values)
