@@ -749,23 +749,36 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
     """Gain at which the roots have moved about 1e-3 ``scale`` off the open-loop poles.
 
     Near a pole p of multiplicity m, D(s) ~ D_m (s - p)^m with D_m = D^(m)(p)/m!, so the
-    roots of D + k N leave it as |s - p| ~ (k |N(p)| / |D_m|)^(1/m).
+    roots of D + k N leave it as |s - p| ~ (k |N(p)| / |D_m|)^(1/m). At p = 0, D_m is the
+    lowest nonzero coefficient of D (an integrator's pole needs no derivative).
     """
     delta = 1e-3 * scale
     k_best = math.inf
     pl = [complex(p) for p in poles]
+    n_zero = sum(1 for p in pl if p == 0)
+    if n_zero:
+        d_m = abs(den[len(den) - 1 - n_zero])
+        n_0 = abs(num[-1])
+        if n_0 > 0.0 and d_m > 0.0:
+            k_best = delta**n_zero * d_m / n_0
+    d1: Poly | None = None
     done: list[complex] = []
     for p in pl:
-        if any(abs(p - q) <= 1e-9 * scale for q in done):
+        if p == 0 or any(abs(p - q) <= 1e-9 * scale for q in done):
             continue
         done.append(p)
         m = sum(1 for q in pl if abs(q - p) <= 1e-6 * scale)
-        deriv = den
-        fact = 1.0
-        for i in range(1, m + 1):
-            deriv = pder(deriv)
-            fact *= i
-        d_m = abs(pval(deriv, p)) / fact
+        if m == 1:
+            if d1 is None:
+                d1 = pder(den)
+            d_m = abs(pval(d1, p))
+        else:
+            deriv = den
+            fact = 1.0
+            for i in range(1, m + 1):
+                deriv = pder(deriv)
+                fact *= i
+            d_m = abs(pval(deriv, p)) / fact
         n_p = abs(pval(num, p))
         if n_p > 0.0 and d_m > 0.0:
             k_best = min(k_best, delta**m * d_m / n_p)
