@@ -118,8 +118,7 @@ def test_not_settled_within_a_short_grid():
 
 
 def test_lightly_damped_loop_hits_the_sample_cap():
-    """10 samples cannot show a lightly damped transient: capped grid and a hint to raise
-    n_samples."""
+    """10 samples cap a lightly damped grid at 12 samples per period and say raise n_samples."""
     a = analyze(Plant(K_m=1.0, T_m=1.0), Gains(Kp=400.0), n_samples=10)
     assert any("raise n_samples" in w for w in a.warnings)
     w = max(abs(p.imag) for p in a.poles)
@@ -133,8 +132,7 @@ def test_overflow_raises_analysis_error():
 
 
 def test_cancelled_slow_pole_keeps_the_grid_short():
-    """PID zeros (s + 1)(s + 0.01) cancel a slow closed-loop pole: the grid follows the
-    fast transient, not 5/0.01 s."""
+    """A slow pole cancelled by the PID zeros (s + 1)(s + 0.01) does not stretch the grid."""
     g = Gains(Kp=1.01, Kd=1.0, Ki=0.01)
     a = analyze(Plant(K_m=1.0, T_m=0.1), g)
     slow = min(abs(p.real) for p in a.poles)
@@ -149,8 +147,7 @@ def test_cancelled_slow_pole_keeps_the_grid_short():
 @settings(max_examples=50, deadline=None)
 @given(km=decade(0.1, 10.0), tm=decade(0.01, 2.0), kp=decade(0.1, 100.0), kd=decade(0.001, 1.0))
 def test_disturbance_error_p_pd_plant(km, tm, kp, kd):
-    """Plant: a unit input disturbance leaves theta(inf) = -N_d(0)/(K_p N_G(0)) = -1/K_p for
-    P and PD (the error's final value theorem), whatever K_D."""
+    """Plant, P or PD: a unit input disturbance leaves theta(inf) = -1/K_p, whatever K_D."""
     for g in (Gains(Kp=kp), Gains(Kp=kp, Kd=kd)):
         a = analyze(Plant(km, tm), g)
         assert a.disturbance.steady_state_error == pytest.approx(-1.0 / kp, rel=1e-12)
@@ -184,8 +181,7 @@ def test_pid_rejects_the_disturbance():
 @settings(max_examples=50, deadline=None)
 @given(km=decade(0.1, 10.0), tm=decade(0.01, 2.0), kp=decade(0.1, 100.0), kd=decade(0.001, 1.0))
 def test_voltage_kick_and_initial_value(km, tm, kp, kd):
-    """PD on a Plant: impulse K_D at t = 0, then e_m(0+) = K_p - K_D^2 K_m / T_m (the kick
-    sets the speed to K_D K_m / T_m, which the derivative term feeds back)."""
+    """PD on a Plant: impulse K_D at t = 0, then e_m(0+) = K_p - K_D^2 K_m / T_m."""
     a = analyze(Plant(km, tm), Gains(Kp=kp, Kd=kd))
     assert a.voltage.impulse == kd
     assert a.voltage.e[0] == pytest.approx(kp - kd * kd * km / tm, rel=1e-9, abs=1e-9 * kp)
@@ -288,8 +284,7 @@ signed_gain = st.one_of(st.just(0.0), decade(1e-6, 1e6), decade(1e-6, 1e6).map(l
     full=st.booleans(),
 )
 def test_never_crashes(system, kind, kp, kd, ki, full):
-    """Any valid loop, stable or not, gives an Analysis (finite arrays) or a RobolabError,
-    and numpy never warns (no silent overflow, no discarded imaginary parts)."""
+    """Any valid loop gives finite arrays or a RobolabError, with no numpy warning."""
     import warnings
 
     g = Gains(kp, kd if kind != "P" else 0.0, ki if kind == "PID" else 0.0, controller=kind)

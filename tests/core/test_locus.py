@@ -215,8 +215,7 @@ def test_asymptotes_formula(plant, gains):
 
 
 def test_far_branches_follow_asymptotes():
-    """For k -> inf the roots of the P-controlled full motor head off along the asymptotes
-    (+/- 60 deg and 180 deg from the centroid)."""
+    """As k -> inf the full-motor P loop's roots head off along the asymptotes."""
     num, den, _, _ = loop_polys(plant_model(CTMS), Gains(Kp=1.0))
     asy = L.asymptotes(num, den)
     assert asy is not None and len(asy.angles) == 3
@@ -244,8 +243,7 @@ def test_p_break_point_176_26_27(plant, kp):
 @settings(max_examples=100, deadline=None)
 @given(plant=plants, z_ratio=st.floats(1.05, 50.0), kd=decade(1e-3, 10.0))
 def test_pd_circle_errata_row(plant, z_ratio, kd):
-    """PD locus: complex roots on the circle |s + z| = sqrt(z (z - 1/T_m)), z = K_p/K_D,
-    with break points -z +/- sqrt(z (z - 1/T_m)) (errata, PD locus row)."""
+    """PD locus: circle centre -z, radius sqrt(z (z - 1/T_m)), break points -z +/- radius."""
     z = z_ratio / plant.T_m
     lc = locus_of(plant, Gains(Kp=z * kd, Kd=kd))
     radius = math.sqrt(z * (z - 1.0 / plant.T_m))
@@ -273,8 +271,7 @@ def test_pd_circle_errata_row(plant, z_ratio, kd):
     kp=decade(1e-2, 1e3),
 )
 def test_crossing_of_third_order_loop_is_routh_hurwitz(motor, kp):
-    """P on the full motor: a3 s^3 + a2 s^2 + a1 s + k K_p K_t crosses the j-axis at
-    k = a2 a1 / (a3 K_p K_t), w = sqrt(a1/a3) (Routh-Hurwitz)."""
+    """Full motor, P: j-axis crossing at k = a2 a1/(a3 K_p K_t), w = sqrt(a1/a3) (Routh)."""
     a3, a2, a1 = motor.velocity_den
     lc = locus_of(motor, Gains(Kp=kp))
     assert len(lc.crossings) == 1
@@ -284,8 +281,7 @@ def test_crossing_of_third_order_loop_is_routh_hurwitz(motor, kp):
 
 
 def test_pid_worked_example_crossing():
-    """The worked PID locus leaves the origin into the right half plane and crosses back:
-    at the crossing gain the characteristic polynomial vanishes at j w."""
+    """The worked PID locus crosses the j-axis at k < 1, where P_k(jw) = 0."""
     g = Gains(48.398997755288578, 6.5, 167.97995510577155)
     num, den, _, _ = loop_polys(plant_model(WORKED), g)
     ((k, w),) = L.crossings(num, den)
@@ -335,8 +331,7 @@ def test_improper_loop_is_refused():
     ratios=st.lists(st.floats(0.05, 3.0), min_size=2, max_size=2),
 )
 def test_quartic_roots_relative_accuracy_over_eight_decades(mags, signs, pairs, ratios):
-    """Each root of a quartic with roots spanning 1e-3..1e5 (Ferrari + Newton, or the
-    eigenvalue fallback where a row fails its check) comes out to 1e-8 relative."""
+    """Each root of a quartic with roots over 1e-3..1e5 comes out to 1e-8 relative."""
     rr = np.array([s * 10.0**m for s, m in zip(signs, mags, strict=True)], dtype=complex)
     for k in range(pairs):
         w = rr[2 * k].real * ratios[k]

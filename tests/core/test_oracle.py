@@ -173,8 +173,7 @@ def exact_step(system, gains: Gains, t: np.ndarray, full: bool = True) -> np.nda
 
 
 def test_stiff_step_response_is_exact():
-    """A loop with poles 8e-5 and 6.5e5 1/s apart: the response equals the exact one to 1e-12
-    (python-control's is 2e-6 off here)."""
+    """Poles 8e-5 and 6.5e5 1/s apart: the step response equals the exact one to 1e-12."""
     motor = Motor(J_m=1e-6, J_l=1e-5, r=0.125, B=1e-3, R=1.0, L=1e-5, K_t=1.0, K_b=0.75)
     g = Gains(Kp=6.0725815157960066e-05)
     a = analyze(motor, g)
@@ -244,8 +243,7 @@ def band_is_tangent(y: np.ndarray, final: float) -> bool:
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(designed(plants))
 def test_metrics_equal_step_info_on_a_fine_grid(loop):
-    """Overshoot and 2 % settling time equal control.step_info on a 100001-point grid to 1e-3
-    (peak value to 1e-5, the grid's own resolution)."""
+    """Overshoot and settling time equal control.step_info on a 100001-point grid to 1e-3."""
     plant, g = loop
     a = analyze(plant, g)
     assume(a.stable and not math.isnan(a.metrics.settling_time))

@@ -27,8 +27,7 @@ def ideal_dy(zeta: float, wn: float, t: np.ndarray) -> np.ndarray:
 @settings(max_examples=100, deadline=None)
 @given(zeta=st.floats(0.2, 0.95), wn=st.floats(0.1, 100.0), n=st.integers(60, 400))
 def test_hermite_metrics_of_the_second_order_target(zeta, wn, n):
-    """On a coarse grid the refined overshoot, peak time and 2 % settling time match the
-    closed forms exp(-zeta pi/sqrt(1-zeta^2)) (176.13), pi/w_d and the exact settling."""
+    """Coarse-grid overshoot, peak and settling times match the 2nd-order closed forms."""
     ts_exact = ideal_settling_time(zeta, wn)
     t_peak = math.pi / (wn * math.sqrt(1 - zeta**2))
     t = np.linspace(0.0, 1.5 * max(ts_exact, t_peak), n)
@@ -62,8 +61,7 @@ def test_exact_polish_removes_grid_error():
 
 
 def test_settling_sees_an_excursion_between_samples():
-    """The last band exit happens between two samples that are both inside the band: the
-    Hermite extremum still finds it (the samples alone would say it settled earlier)."""
+    """A last band exit between two in-band samples still sets the settling time."""
     from scipy.optimize import brentq
 
     # zeta with its second extremum 2.1 % off the final value: a narrow last excursion

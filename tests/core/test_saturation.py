@@ -42,8 +42,7 @@ def test_huge_limit_equals_the_linear_analysis(system, gains):
 
 @pytest.mark.parametrize(("system", "gains"), LOOPS)
 def test_dropped_kick_equals_derivative_on_the_measurement(system, gains):
-    """kick="drop" with a huge limit: the impulse is lost, which is the linear loop with the
-    derivative acting on theta only, (K - K_D s) G / (1 + K G)."""
+    """kick="drop", huge limit: the loop with the derivative on theta, (K - K_D s) G/(1 + K G)."""
     a = analyze(system, gains)
     s = simulate_saturated(system, gains, v_max=1e12, t=a.t, kick="drop")
     model = plant_model(system, True)
@@ -58,8 +57,7 @@ def test_dropped_kick_equals_derivative_on_the_measurement(system, gains):
 
 @pytest.mark.parametrize("kick", ["area", "drop"])
 def test_windup(kick):
-    """PID at 12 V: without anti-windup the integrator winds up and the overshoot is larger
-    than with clamping."""
+    """PID at 12 V overshoots more without anti-windup than with clamping."""
     plain = simulate_saturated(WORKED, PID, v_max=12.0, kick=kick)
     clamped = simulate_saturated(WORKED, PID, v_max=12.0, kick=kick, anti_windup=True)
     assert plain.theta.max() > clamped.theta.max() + 0.05
@@ -67,8 +65,7 @@ def test_windup(kick):
 
 
 def test_limits_and_mask():
-    """e_m never leaves +/- v_max; the mask marks the samples at the limit; the PD kick
-    saturates at t = 0."""
+    """e_m stays within +/- v_max, the mask marks the limit, the PD kick saturates at t = 0."""
     s = simulate_saturated(WORKED, PD, v_max=5.0, step=1.0)
     assert np.abs(s.e_m).max() <= 5.0
     assert s.saturated[0]
@@ -109,8 +106,7 @@ def _ode(plant: Plant, gains: Gains, v_max: float, step: float):
 
 @pytest.mark.parametrize("gains", [Gains(Kp=8.0), PD, PID])
 def test_against_radau(gains):
-    """The piecewise-exact stepping agrees with scipy's Radau integration of the clipped ODE
-    (switching instants are located to one sample; measured ~1e-6 of the step)."""
+    """Piecewise-exact stepping equals scipy Radau on the clipped ODE to 1e-5 of the step."""
     s = simulate_saturated(WORKED, gains, v_max=6.0, step=1.0, kick="drop", n_samples=4000)
     sol = solve_ivp(
         _ode(WORKED, gains, 6.0, 1.0),
