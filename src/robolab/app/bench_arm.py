@@ -11,8 +11,9 @@ changing) and, for ``--seconds``, the benchmark counts
 - the websocket messages and bytes each client received per second,
 - the process CPU time per pushed frame (all threads: simulation, posing, plots, viser);
 
-and with ``--browser N`` how many distinct robot poses per second N real Chromium pages
-applied to their three.js scene (the frame rate a student sees, at most the page's own).
+and with ``--browser N``, for N real Chromium pages: the frames their sessions pushed, the
+websocket messages each page received and the frames each page rendered per second (headless
+Chromium renders WebGL in software, SwiftShader, on the same CPU as the studio).
 
 As the baseline measured in the same run it times one pose update both ways on a server
 with no client: viser's ``ViserUrdf.update_cfg`` (yourdfpy forward kinematics on the shared
@@ -183,33 +184,35 @@ def _run(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> dict[
         studio.wait_no_sessions(30)
 
 
-_COUNT_POSES_JS = """([ms]) => new Promise(resolve => {
-  // Distinct poses of the robot's moving frames that the page applied over `ms` ms.
-  const m = window.__viserMutable;
-  const names = Object.keys(m.nodeRefFromName).filter(n => n.startsWith('/robot/visual/'));
-  const key = () => names.map(n => {
-    const q = m.nodeRefFromName[n].quaternion; return [q.w, q.x, q.y, q.z].join(',');
-  }).join(';');
-  let last = key(), n = 0;
-  const t0 = performance.now();
-  const poll = () => {
-    const k = key();
-    if (k !== last) { n++; last = k; }
-    if (performance.now() - t0 < ms) setTimeout(poll, 4); else resolve(n);
-  };
-  poll();
-})"""
+_RENDER_FRAME_JS = """() => {
+  const info = (window.__viserTestpoints || {}).rendererInfo;
+  return info && info.render ? info.render.frame : -1;
+}"""
 
 
-def _browser(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> list[float]:
-    """Poses per second that each of ``n`` Chromium pages applied while the arms played."""
+def _browser(
+    studio: Any, n: int, seconds: float, settings: dict[str, Any]
+) -> list[tuple[float, float, float]]:
+    """Per Chromium page while the arms play: (animation frames/s its session pushed,
+    websocket messages/s the page received, frames/s the page rendered)."""
     from ..tools import browser as br
 
     with br.chromium_browser() as chromium:
-        pages = []
+        pages: list[Any] = []
+        received: list[list[int]] = []
         try:
             for _ in range(n):
                 page = br.new_page(chromium)
+                box = [0]
+                received.append(box)
+                # Playwright sees the page's websocket frames as the browser receives them,
+                # whatever thread of the page decodes them.
+                page.on(
+                    "websocket",
+                    lambda ws, box=box: ws.on(
+                        "framereceived", lambda _p, box=box: box.__setitem__(0, box[0] + 1)
+                    ),
+                )
                 page.goto(studio.url, timeout=180_000)
                 pages.append(page)
             sessions = studio.wait_sessions(n, timeout=180)
@@ -222,13 +225,21 @@ def _browser(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> l
                 s.runner.idle(30)
             for s in sessions:
                 s.on_arm_play()
-            time.sleep(0.5)
-            # Each page counts for the same window (the evaluations run one after another,
-            # so the windows overlap only partly; each is a full window of playing arms).
-            rates = [page.evaluate(_COUNT_POSES_JS, [1000.0 * seconds]) / seconds for page in pages]
+            pages[0].wait_for_timeout(500)
+            f0 = [s.animation_frames for s in sessions]
+            m0 = [box[0] for box in received]
+            r0 = [page.evaluate(_RENDER_FRAME_JS) for page in pages]
+            t0 = time.perf_counter()
+            pages[0].wait_for_timeout(1000.0 * seconds)  # keeps Playwright's events flowing
+            dt = time.perf_counter() - t0
+            f1 = [s.animation_frames for s in sessions]
+            m1 = [box[0] for box in received]
+            r1 = [page.evaluate(_RENDER_FRAME_JS) for page in pages]
             for s in sessions:
                 s.runner.pause()
-            return rates
+            return [
+                ((f1[i] - f0[i]) / dt, (m1[i] - m0[i]) / dt, (r1[i] - r0[i]) / dt) for i in range(n)
+            ]
         finally:
             for page in pages:
                 page.context.close()
@@ -279,10 +290,13 @@ def main(argv: list[str] | None = None) -> int:
             )
         for n in [int(x) for x in args.browser.split(",") if x.strip()]:
             rates = _browser(studio, n, args.seconds, settings)
+            pushed = min(r[0] for r in rates)
             print(
-                f"{n:2d} browser page(s): {statistics.mean(rates):5.1f} poses/s applied per "
-                f"page (slowest {min(rates):5.1f}; ratio to the {FPS:g} fps target "
-                f"{min(rates) / FPS:.2f})"
+                f"{n:2d} Chromium page(s): {pushed:5.1f} frames/s pushed per session (ratio "
+                f"to the {FPS:g} fps target {pushed / FPS:.2f}), "
+                f"{statistics.mean(r[1] for r in rates):5.1f} websocket messages/s received "
+                f"per page, {statistics.mean(r[2] for r in rates):5.1f} frames/s rendered per "
+                "page (SwiftShader)"
             )
     finally:
         studio.stop()
