@@ -55,15 +55,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--repeats",
         type=int,
         default=300,
-        help="calls of analyze() per case (python-control gets a tenth, at least 10)",
+        help="calls of analyze() per case (python-control gets a tenth, at least 10; the arm "
+        "benchmark min(repeats, 5) runs)",
     )
     parser.add_argument(
         "--check", action="store_true", help="exit with status 1 when a budget is missed"
     )
 
 
-def _time(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
-    """Median (wall, CPU) seconds of one call of ``fn`` over ``repeats`` calls."""
+def _time(fn: Callable[[], object], repeats: int) -> tuple[float, float, float]:
+    """Median wall, median CPU and minimum wall seconds of one call of ``fn``."""
     walls, cpus = [], []
     perf, proc = time.perf_counter, time.process_time
     for _ in range(repeats):
@@ -72,7 +73,7 @@ def _time(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
         w1, c1 = perf(), proc()
         walls.append(w1 - w0)
         cpus.append(c1 - c0)
-    return statistics.median(walls), statistics.median(cpus)
+    return statistics.median(walls), statistics.median(cpus), min(walls)
 
 
 def _control_path(system, gains, analysis, full: bool) -> Callable[[], object]:
@@ -118,25 +119,29 @@ def _case(name: str, system, gains, repeats: int, full: bool = True) -> tuple[fl
         response.plant_model.cache_clear()
         analyze(system, gains, full=full)
 
-    wall, cpu = _time(lambda: analyze(system, gains, full=full), repeats)
-    wall_c, cpu_c = _time(cold, max(10, repeats // 3))
+    wall, cpu, best = _time(lambda: analyze(system, gains, full=full), repeats)
+    wall_c, cpu_c, best_c = _time(cold, max(10, repeats // 3))
     c_reps = max(10, repeats // 10)
-    c_wall, c_cpu = _time(ctl, c_reps)
+    c_wall, c_cpu, c_best = _time(ctl, c_reps)
     ratio = c_wall / wall
     print(f"{name}")
     print(
         f"  analyze()         median {wall * 1e3:8.3f} ms wall  {cpu * 1e3:8.3f} ms CPU"
-        f"   ({repeats} calls; {len(analysis.locus.gains)} gains, {analysis.t.size} samples)"
+        f"   min {best * 1e3:7.3f} ms   ({repeats} calls; {len(analysis.locus.gains)} gains,"
+        f" {analysis.t.size} samples)"
     )
     print(
         f"  analyze() cold    median {wall_c * 1e3:8.3f} ms wall  {cpu_c * 1e3:8.3f} ms CPU"
-        "   (state-model memo cleared each call)"
+        f"   min {best_c * 1e3:7.3f} ms   (state-model memo cleared each call)"
     )
     print(
         f"  python-control    median {c_wall * 1e3:8.3f} ms wall  {c_cpu * 1e3:8.3f} ms CPU"
-        f"   ({c_reps} calls)"
+        f"   min {c_best * 1e3:7.3f} ms   ({c_reps} calls)"
     )
-    print(f"  ratio             {ratio:8.1f}x wall   {c_cpu / cpu:8.1f}x CPU")
+    print(
+        f"  ratio             {ratio:8.1f}x wall   {c_cpu / cpu:8.1f}x CPU"
+        f"   {c_best / best:6.1f}x min"
+    )
     return cpu, ratio
 
 
