@@ -160,8 +160,7 @@ def test_joint_sliders_set_the_goal(session: Session) -> None:
 
 
 def test_gizmo_target_goes_through_inverse_kinematics(session: Session) -> None:
-    """Gizmo mode: dragging to a point gives a joint goal whose FK is that point; the
-    sliders show it."""
+    """Gizmo mode: a dragged point becomes a joint goal whose FK is that point (sliders too)."""
     session.panels.inputs["target_mode"].value = "3D gizmo (end effector)"
     assert session.wait_settled(120)
     assert session.arm_scene.gizmo.visible
@@ -239,8 +238,7 @@ def test_sliders_fed_bad_numbers_never_break(session: Session, bad: float) -> No
 def test_divergence_stops_the_animation_with_a_message_and_reset_recovers(
     session: Session,
 ) -> None:
-    """5 ms error dynamics, no torque limit, a step: the run stops, the message says why,
-    Play is disabled until Reset; the page keeps working."""
+    """A diverging run stops with its message, Play is refused until Reset, then it runs."""
     session.apply(
         {
             "arm_controller": "computed_torque",
@@ -446,8 +444,7 @@ def test_design_tab_shows_a_joints_single_joint_design(session: Session) -> None
 
 
 def test_a_user_urdf_robot_gets_the_arm_studio(server: viser.ViserServer, tmp_path: Any) -> None:
-    """--robot PATH.urdf with two joints: arm studio, its name in the robot menu, and it
-    comes back after switching away (the file is read once, at start-up)."""
+    """--robot PATH.urdf (2 joints): arm studio, listed in the robot menu, back after a switch."""
     import shutil
 
     from robolab.arm import assets_dir, load_robot
@@ -495,8 +492,7 @@ def test_gizmo_fed_bad_poses_gives_a_message(session: Session, position: Any, wx
 
 
 def test_a_real_websocket_client_gets_its_own_live_arm() -> None:
-    """A viser client (the benchmark's headless one) opens a session through the studio's
-    on_client_connect; playing its arm sends it frames; closing it frees the session."""
+    """A real viser websocket client gets a session, receives its arm's frames, frees it."""
     from robolab.app import Studio
     from robolab.app.bench_arm import HeadlessClient
 

@@ -8,6 +8,7 @@ to computed torque; the robot menu switches robots.
 from __future__ import annotations
 
 import io
+import time
 from typing import Any
 
 import pytest
@@ -33,6 +34,16 @@ COUNT_POSES_JS = """([name, ms]) => new Promise(resolve => {
   };
   poll();
 })"""
+
+
+def wait_until(pred: Any, timeout: float = 120.0) -> bool:
+    """Poll ``pred()`` until it is true (a browser event reaches the session a little later)."""
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
 
 
 def click_button(page: Any, text: str) -> None:
@@ -69,8 +80,7 @@ def changed_pixels(a: Any, b: Any, threshold: int = 24) -> int:
 def test_planar_arm_renders_plays_and_switches_controller(
     make_studio: Any, ready_page: Any, artifacts: Any
 ) -> None:
-    """planar_2r: drawn; Play moves the joints in the page and on the canvas; Pause stops;
-    the controller dropdown switches to computed torque."""
+    """planar_2r: drawn, Play moves pose and pixels, Pause holds, dropdown -> computed torque."""
     studio = make_studio("planar_2r")
     page, session = ready_page(studio, size=(1440, 900))
     robot, total = br.robot_pixels(page)
@@ -99,6 +109,7 @@ def test_planar_arm_renders_plays_and_switches_controller(
     page.wait_for_timeout(500)
     assert page.evaluate(NODE_QUAT_JS, link) == q_paused
     choose(page, "Arm controller", "Computed torque")
+    assert wait_until(lambda: session.values()["arm_controller"] == "Computed torque")
     assert session.wait_settled(120)
     assert session.runner.plan.kind == "computed_torque"
     page.get_by_text("Computed torque, inverse dynamics", exact=False).first.wait_for(
@@ -138,8 +149,13 @@ def test_robot_menu_switches_to_another_robot(make_studio: Any, ready_page: Any)
     page, session = ready_page(studio, size=(1440, 900))
     page.get_by_text("Robot", exact=True).first.click()  # open the folder
     choose(page, "Robot", "ur5")
-    assert session.wait_settled(180)
-    assert session.robot_model.name == "ur5"
+
+    def ur5_shown() -> bool:
+        f = session.last_frame
+        return bool(f and f.arm and f.arm.plan and f.arm.plan.robot.name == "ur5")
+
+    assert wait_until(ur5_shown, 180)
+    assert session.wait_settled(180) and session.robot_model.name == "ur5"
     br.wait_until_ready(page, timeout_s=180, min_frame=session.frames)
     robot, total = br.robot_pixels(page)
     assert robot / total >= 0.005
