@@ -8,23 +8,11 @@ which case the fixture errors so CI cannot pass without running them.
 from __future__ import annotations
 
 import os
-import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--enable-unsafe-swiftshader",
-    "--use-angle=swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-"""Launch flags for Debian's Chromium under Playwright (viser-notes.md)."""
 
 VIEWPORT = {"width": 1440, "height": 900}
 """Browser window size of the browser tests and screenshots."""
@@ -55,15 +43,20 @@ def studio() -> Iterator[Any]:
 @pytest.fixture(scope="session")
 def chromium() -> Iterator[Any]:
     """One headless Chromium (Playwright) shared by every browser test of the run."""
+    from robolab.tools.browser import BrowserUnavailable, find_chromium, launch_chromium
+
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
         _no_browser("Playwright is not installed (pip install playwright)")
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    exe = find_chromium()
     if exe is None:
         _no_browser("Chromium is not installed (apt-get install chromium)")
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
+        try:
+            browser = launch_chromium(pw, executable=exe)
+        except BrowserUnavailable as exc:
+            _no_browser(str(exc))
         try:
             yield browser
         finally:
