@@ -857,8 +857,10 @@ def root_locus(
         rt[:, i1] = design_roots
     rt = match_t(rt)
     # one refinement pass where a branch still jumps: geometric points inside the interval
-    jump = (np.abs(rt[:, 1:] - rt[:, :-1]) / (np.abs(rt[:, 1:]) + scale)).max(axis=0)
-    if jump.max() > JUMP_REFINE:
+    step = np.abs(rt[:, 1:] - rt[:, :-1])
+    size = np.abs(rt[:, 1:]) + scale
+    if (step > JUMP_REFINE * size).any():
+        jump = (step / size).max(axis=0)
         extra = np.ceil(jump / JUMP_TARGET) - 1.0
         budget = n_gains // 2
         if extra.sum() > budget:

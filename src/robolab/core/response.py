@@ -650,8 +650,10 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
 
 
 def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
-    h = float(t[i + 1] - t[i])
-    return h, _hermite(float(y[i]), float(y[i + 1]), h * float(dy[i]), h * float(dy[i + 1]))
+    """Step h and Hermite coefficients of interval [t_i, t_(i+1)] (Python floats)."""
+    item_t, item_y, item_d = t.item, y.item, dy.item
+    h = item_t(i + 1) - item_t(i)
+    return h, _hermite(item_y(i), item_y(i + 1), h * item_d(i), h * item_d(i + 1))
 
 
 Exact = Callable[[float], tuple[float, float, float]]
