@@ -303,11 +303,10 @@ def analyze(
         td = _grid(t_dist, n)
         if modes is not None:
             rows_d = modal_eval(modes, slice(2, 3), td)
-            yd, dyd = rows_d[0], rows_d[1]
         else:
-            simd = simulate(loop_model(model, gains), t_dist, n, ("dist",))
-            yd, dyd = simd[0, :, 0], simd[1, :, 0]
-        _finite("disturbance response", np.stack([yd, dyd]))
+            rows_d = simulate(loop_model(model, gains), t_dist, n, ("dist",))[:2, :, 0]
+        _finite("disturbance response", rows_d)
+        yd, dyd = rows_d[0], rows_d[1]
     sign = 1.0 if yd.max() >= -yd.min() else -1.0
     d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact_for(2, t_dist))
     disturbance = Disturbance(

@@ -414,33 +414,42 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
     """
     ps = [complex(p) for p in poles]
     lead = char[0]
-    keep: list[int] = []
-    fold: list[float] = []
-    conj = {p.conjugate() for p in ps if p.imag < 0.0}
-    pairs_ok = all(p in conj for p in ps if p.imag > 0.0) and len(conj) == sum(
-        1 for p in ps if p.imag > 0.0
-    )
-    dp = []
+    n_up = sum(1 for p in ps if p.imag > 0.0)
+    # fold conjugate pairs only when every pole above the axis has its exact mirror below
+    pairs_ok = n_up > 0 and sum(1 for p in ps if p.imag < 0.0) == n_up
+    if pairs_ok:
+        below = {p for p in ps if p.imag < 0.0}
+        pairs_ok = all(p.conjugate() in below for p in ps if p.imag > 0.0)
+    kept: list[complex] = []
+    dp: list[complex] = []
+    sep = MODAL_SEPARATION
     for i, p in enumerate(ps):
         if p == 0:
             return None
+        ap = abs(p)
         prod = lead * p
         for j, q in enumerate(ps):
             if j != i:
-                if abs(p - q) <= MODAL_SEPARATION * (abs(p) + abs(q)):
+                d = p - q
+                if abs(d) <= sep * (ap + abs(q)):
                     return None
-                prod *= p - q
+                prod *= d
         if pairs_ok and p.imag < 0.0:
             continue
-        keep.append(i)
-        fold.append(2.0 if (pairs_ok and p.imag > 0.0) else 1.0)
-        dp.append(prod / fold[-1])
-    kept = [ps[i] for i in keep]
-    coeffs = np.array(
-        [[pval(num, p) / d for p, d in zip(kept, dp, strict=True)] for num in numerators]
-    )
-    finals = tuple(dc_gain(num, char) for num in numerators)
-    return Modes(poles=np.array(kept, dtype=complex), coeffs=coeffs, finals=finals)
+        kept.append(p)
+        dp.append(prod * 0.5 if (pairs_ok and p.imag > 0.0) else prod)
+    rows = []
+    finals = []
+    for num in numerators:
+        row = []
+        for p, d in zip(kept, dp, strict=True):
+            v = 0j
+            for c in num:
+                v = v * p + c
+            row.append(v / d)
+        rows.append(row)
+        finals.append(dc_gain(num, char))
+    return Modes(poles=np.array(kept, dtype=complex), coeffs=np.array(rows), finals=tuple(finals))
 
 
 def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
@@ -746,10 +755,21 @@ def settling_of(
     x = _crossing(c, level, last=True)
     ts = float(t[i]) + h * (x if x is not None else 0.0)
     lo, hi = float(t[i]), float(t[i + 1])
-    # an excursion hidden between two samples inside the band needs an extremum there
-    sb = np.signbit(dy[i + 1 :])
-    flips = np.flatnonzero(sb[:-1] != sb[1:]).tolist()
-    for j in reversed(flips):
+    # an excursion hidden between two samples inside the band needs an extremum there (a
+    # sign change of y'), and can only rise above the samples' deviation by about
+    # h |y''| h / 8 <= h |dy_(j+1) - dy_j| / 8: only such intervals near the band are checked
+    tail_dy = dy[i + 1 :]
+    sb = np.signbit(tail_dy)
+    flips = np.flatnonzero(sb[:-1] != sb[1:])
+    if flips.size:
+        dev = np.abs(y[i + 1 :] - final)
+        near = (
+            np.maximum(dev[flips], dev[flips + 1])
+            + 0.25 * h * np.abs(tail_dy[flips + 1] - tail_dy[flips])
+            >= tol
+        )
+        flips = flips[near]
+    for j in reversed(flips.tolist()):
         j += i + 1
         h, c = _interval(t, y, dy, j)
         for xc in reversed(_critical(c)):
