@@ -8,14 +8,16 @@ gains, ``feedback``, ``step_response`` of the step, of the voltage's regular par
 disturbance on the same grid, and ``step_info``. Then the same pair for the CTMS motor
 (full model with L) under Gains(Kp=1) and under a PID designed on its reduced model.
 
-Each call is timed on its own; the medians over the repeats are printed in wall-clock and in
-CPU time of this process. The machine is shared (other sessions run browsers and test suites
-on its 2 cores), so the wall clock also counts time spent waiting for a core: the 1 ms budget
-of analyze() (single-threaded, so its CPU time is its cost on one core) is judged on CPU
-time. The speed-up is judged on wall-clock time, both paths measured in the same run under
-the same load: python-control's CPU time also counts its BLAS worker threads on the other
-core (about twice its wall time here), which would flatter the ratio. Both figures are
-printed, with the load average. ``--check`` makes a missed budget exit with status 1.
+Each call is timed on its own, the three measurements of a case run in interleaved blocks
+(with a pause before each) so that their medians cover the same stretch of time; the
+medians are printed in wall-clock and in CPU time of this process, with the fastest call.
+The machine is shared (other sessions run browsers and test suites on its 2 cores), so the
+wall clock also counts time spent waiting for a core: the 1 ms budget of analyze()
+(single-threaded, so its CPU time is its cost on one core) is judged on CPU time. The
+speed-up is judged on wall-clock time, both paths measured in the same run under the same
+load: python-control's CPU time also counts its BLAS worker threads on the other core
+(about twice its wall time here), which would flatter the ratio. The load average is
+printed too. ``--check`` makes a missed budget exit with status 1.
 
 ``analyze()`` memoises the plant's state model per (system, full) (frozen inputs, as the
 studio re-analyses one motor under changing gains); the cold figure, with that memo cleared
@@ -63,17 +65,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _time(fn: Callable[[], object], repeats: int) -> tuple[float, float, float]:
-    """Median wall, median CPU and minimum wall seconds of one call of ``fn``."""
-    walls, cpus = [], []
+BLOCKS = 4
+"""Each measurement runs in this many blocks, interleaved with the others' blocks."""
+
+PAUSE = 0.05
+"""Seconds of sleep before each block, so BLAS threads left spinning by the previous block
+(python-control's) have gone back to sleep and do not steal the other core."""
+
+
+def _time_interleaved(
+    fns: list[Callable[[], object]], counts: list[int]
+) -> list[tuple[float, float, float]]:
+    """(median wall, median CPU, min wall) seconds per call of each function.
+
+    Function i runs counts[i] times in ``BLOCKS`` blocks, the blocks of all the functions
+    interleaved, so every median covers the same stretch of time (on a shared machine the
+    speed drifts by tens of percent from one minute to the next).
+    """
     perf, proc = time.perf_counter, time.process_time
-    for _ in range(repeats):
-        c0, w0 = proc(), perf()
-        fn()
-        w1, c1 = perf(), proc()
-        walls.append(w1 - w0)
-        cpus.append(c1 - c0)
-    return statistics.median(walls), statistics.median(cpus), min(walls)
+    walls: list[list[float]] = [[] for _ in fns]
+    cpus: list[list[float]] = [[] for _ in fns]
+    for b in range(BLOCKS):
+        for i, (fn, c) in enumerate(zip(fns, counts, strict=True)):
+            time.sleep(PAUSE)
+            for _ in range((b + 1) * c // BLOCKS - b * c // BLOCKS):
+                c0, w0 = proc(), perf()
+                fn()
+                w1, c1 = perf(), proc()
+                walls[i].append(w1 - w0)
+                cpus[i].append(c1 - c0)
+    return [
+        (statistics.median(w), statistics.median(c), min(w))
+        for w, c in zip(walls, cpus, strict=True)
+    ]
 
 
 def _control_path(system, gains, analysis, full: bool) -> Callable[[], object]:
@@ -119,10 +143,11 @@ def _case(name: str, system, gains, repeats: int, full: bool = True) -> tuple[fl
         response.plant_model.cache_clear()
         analyze(system, gains, full=full)
 
-    wall, cpu, best = _time(lambda: analyze(system, gains, full=full), repeats)
-    wall_c, cpu_c, best_c = _time(cold, max(10, repeats // 3))
     c_reps = max(10, repeats // 10)
-    c_wall, c_cpu, c_best = _time(ctl, c_reps)
+    (wall, cpu, best), (wall_c, cpu_c, best_c), (c_wall, c_cpu, c_best) = _time_interleaved(
+        [lambda: analyze(system, gains, full=full), cold, ctl],
+        [repeats, max(10, repeats // 3), c_reps],
+    )
     ratio = c_wall / wall
     print(f"{name}")
     print(
