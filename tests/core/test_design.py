@@ -78,7 +78,10 @@ def test_p_design_warns_the_settling_spec_is_unreachable():
 def test_pd_pid_place_the_target_poles(plant, spec, controller, d_factor):
     """Closed-loop poles (python-control oracle) equal the target poles to 1e-9 relative."""
     d = d_factor * spec.sigma if controller == "PID" else None
-    g = design(plant, spec, controller, extra_pole=d)
+    try:
+        g = design(plant, spec, controller, extra_pole=d)
+    except DesignError:  # gains beyond +/-1e12 (tested in test_extreme_plants_...)
+        assume(False)
     assume(g.feasible)
     assert_same_roots(closed_loop_poles(plant, g), g.target_poles, rel=1e-9)
 
@@ -87,7 +90,10 @@ def test_pd_pid_place_the_target_poles(plant, spec, controller, d_factor):
 @given(plants, specs)
 def test_p_places_the_poles_it_reports(plant, spec):
     """P: python-control's closed-loop poles equal Gains.target_poles."""
-    g = design(plant, spec, "P")
+    try:
+        g = design(plant, spec, "P")
+    except DesignError:  # gains beyond +/-1e12
+        assume(False)
     assert_same_roots(closed_loop_poles(plant, g), g.target_poles, rel=1e-9)
 
 

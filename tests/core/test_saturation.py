@@ -34,7 +34,7 @@ LOOPS = [
 def test_huge_limit_equals_the_linear_analysis(system, gains):
     """v_max = 1e12 V: the clipped loop is the linear one, kick included (kick="area")."""
     a = analyze(system, gains)
-    s = simulate_saturated(system, gains, v_max=1e12, step=1.0, t=a.t)
+    s = simulate_saturated(system, gains, v_max=1e12, step=1.0, t=a.t, kick="area")
     assert np.abs(s.theta - a.y).max() <= 1e-8
     assert np.abs(s.e_m[1:] - a.voltage.e[1:]).max() <= 1e-7 * max(1.0, a.voltage.peak)
     assert not s.saturated[1:].any()
@@ -55,7 +55,7 @@ def test_dropped_kick_equals_derivative_on_the_measurement(system, gains):
     assert np.abs(s.theta - ref).max() <= 1e-6 * max(1.0, float(np.abs(ref).max()))
 
 
-@pytest.mark.parametrize("kick", ["area", "drop"])
+@pytest.mark.parametrize("kick", ["sampled", "area", "drop"])
 def test_windup(kick):
     """PID at 12 V overshoots more without anti-windup than with clamping."""
     plain = simulate_saturated(WORKED, PID, v_max=12.0, kick=kick)
@@ -66,7 +66,7 @@ def test_windup(kick):
 
 def test_limits_and_mask():
     """e_m stays within +/- v_max, the mask marks the limit, the PD kick saturates at t = 0."""
-    s = simulate_saturated(WORKED, PD, v_max=5.0, step=1.0)
+    s = simulate_saturated(WORKED, PD, v_max=5.0, step=1.0, kick="area")
     assert np.abs(s.e_m).max() <= 5.0
     assert s.saturated[0]
     assert np.all(np.abs(s.e_m[s.saturated]) == 5.0)
@@ -145,7 +145,7 @@ def test_divergence_raises_simulation_error():
             {"v_max": 12.0, "step": 1e7},
             "step must be a finite number in [-1e+06, 1e+06] rad (got 1e+07)",
         ),
-        ({"v_max": 12.0, "kick": "soft"}, "kick must be 'area' or 'drop' (got 'soft')"),
+        ({"v_max": 12.0, "kick": "soft"}, "kick must be 'sampled', 'area' or 'drop' (got 'soft')"),
         ({"v_max": 12.0, "anti_windup": 1}, "anti_windup must be True or False (got 1)"),
         ({"v_max": 12.0, "full": None}, "full must be True or False (got None)"),
         ({"v_max": 12.0, "n_samples": 5}, "n_samples must be an integer in [10, 100000] (got 5)"),
@@ -170,7 +170,7 @@ def test_bad_options(kwargs, message):
     v_max=st.floats(0.01, 1e6),
     step=st.floats(-100.0, 100.0),
     anti_windup=st.booleans(),
-    kick=st.sampled_from(["area", "drop"]),
+    kick=st.sampled_from(["sampled", "area", "drop"]),
     motor=st.booleans(),
 )
 def test_saturated_never_crashes(kind, kp, kd, ki, v_max, step, anti_windup, kick, motor):
@@ -184,3 +184,25 @@ def test_saturated_never_crashes(kind, kp, kd, ki, v_max, step, anti_windup, kic
     except SimulationError:
         return
     assert np.isfinite(s.theta).all() and np.abs(s.e_m).max() <= v_max
+
+
+def test_sampled_kick_is_one_clipped_controller_sample():
+    """kick="sampled": the kick lasts at most one sample; huge v_max gives the linear response."""
+    s = simulate_saturated(WORKED, PD, v_max=5.0, step=1.0, sample_time=1e-3)
+    assert s.kick_duration == pytest.approx(1e-3)
+    assert s.warnings[0] == (
+        "the derivative kick asks for 1500 V during the first 0.001 s controller sample; the "
+        "amplifier delivers 5 V of it (0.005 of 1.5 V s)"
+    )
+    a = analyze(WORKED, PD)
+    big = simulate_saturated(WORKED, PD, v_max=1e9, step=1.0, t=a.t)
+    assert big.kick_duration == pytest.approx(PD.Kd / 1e9)
+    assert np.max(np.abs(big.theta - a.y)) < 1e-6
+
+
+def test_sampled_kick_keeps_the_worked_pid_sensible_at_12_volts():
+    """The worked PID at 12 V with a 1 ms controller overshoots far less than kick="area"."""
+    sampled = simulate_saturated(WORKED, PID, v_max=12.0, step=1.0)
+    area = simulate_saturated(WORKED, PID, v_max=12.0, step=1.0, kick="area")
+    assert sampled.theta.max() < area.theta.max()
+    assert sampled.theta.max() < 2.0

@@ -19,10 +19,16 @@ held while saturated and the error would drive the command further into the limi
 
 The derivative kick: the derivative acts on the error, so a step of theta_d asks for a
 Dirac impulse of area K_D theta_step at t = 0 (Voltage.impulse of the linear analysis): the
-amplifier saturates at t = 0 immediately. An ideal clipped impulse delivers nothing
-(``kick="drop"``); the default ``kick="area"`` lets the amplifier deliver the kick's area at
-its limit, sign(K_D theta_step) v_max for |K_D theta_step| / v_max seconds, which is the model
-that tends to the linear response (impulse included) as v_max grows.
+amplifier saturates at t = 0 immediately. Three models of what the amplifier delivers:
+
+- ``kick="sampled"`` (default): a digital controller sees the step within one sample
+  ``sample_time``, so its derivative term asks for K_D theta_step / sample_time volts for one
+  sample; clipped, the amplifier gives sign(K_D theta_step) v_max for
+  min(|K_D theta_step| / v_max, sample_time) seconds. This is what a real drive does, and it
+  tends to the linear response (impulse included) as v_max grows.
+- ``kick="area"``: the whole area, sign v_max for |K_D theta_step| / v_max seconds (the limit
+  of the sampled model for a slow controller; exaggerates at small v_max).
+- ``kick="drop"``: an ideal clipped impulse delivers nothing (derivative on the measurement).
 """
 
 from __future__ import annotations
@@ -116,14 +122,16 @@ def simulate_saturated(
     n_samples: int = 1000,
     anti_windup: bool = False,
     full: bool = True,
-    kick: Literal["area", "drop"] = "area",
+    kick: Literal["sampled", "area", "drop"] = "sampled",
+    sample_time: float = 1e-3,
 ) -> SaturatedResponse:
     """Step of ``step`` [rad] through the loop with the amplifier clipped to +/- ``v_max`` [V].
 
     ``t``: an evenly spaced grid from 0 (e.g. ``Analysis.t``); otherwise ``n_samples``
     points to ``t_final`` (None: the linear loop's grid stretched by the time the motor
     needs to cover the step at full speed, |step| / (K_m v_max)). ``full`` picks a Motor's
-    full model (as in :func:`~robolab.core.analysis.analyze`). Raises
+    full model (as in :func:`~robolab.core.analysis.analyze`). ``kick`` and ``sample_time``
+    [s] choose how the derivative kick is delivered (module docstring). Raises
     :class:`ParameterError` for bad options and :class:`SimulationError` if the simulation
     diverges.
     """
@@ -141,8 +149,9 @@ def simulate_saturated(
         )
     if not isinstance(full, bool):
         raise ParameterError(f"full must be True or False (got {full!r})", "full")
-    if kick not in ("area", "drop"):
-        raise ParameterError(f"kick must be 'area' or 'drop' (got {kick!r})", "kick")
+    if kick not in ("sampled", "area", "drop"):
+        raise ParameterError(f"kick must be 'sampled', 'area' or 'drop' (got {kick!r})", "kick")
+    sample_time = check_number("sample_time", sample_time, unit="s", high=1.0)
 
     model = plant_model(system, full)
     t_final_given = t_final
@@ -210,12 +219,20 @@ def simulate_saturated(
         return mode, hold, out
 
     kick_area = kd * step
-    tau = abs(kick_area) / v_max if (kick == "area" and kick_area != 0.0) else 0.0
+    tau = abs(kick_area) / v_max if (kick != "drop" and kick_area != 0.0) else 0.0
+    if kick == "sampled":
+        tau = min(tau, sample_time)
     kick_sign = 1.0 if kick_area > 0 else -1.0
     warnings: list[str] = []
     if kick == "drop" and kick_area != 0.0:
         warnings.append(
             f"the derivative kick (an impulse of {kick_area:.4g} V s) is clipped away entirely"
+        )
+    elif kick == "sampled" and tau > 0.0 and tau >= sample_time:
+        warnings.append(
+            f"the derivative kick asks for {abs(kick_area) / sample_time:.4g} V during the first "
+            f"{sample_time:.3g} s controller sample; the amplifier delivers {v_max:.4g} V of it "
+            f"({v_max * tau:.3g} of {abs(kick_area):.4g} V s)"
         )
     elif tau > 0.0:
         warnings.append(
