@@ -166,3 +166,16 @@ def test_motor_is_frozen():
     m = Motor(**CTMS)
     with pytest.raises(AttributeError):
         m.R = 5.0  # type: ignore[misc]
+
+
+def test_extreme_motor_poles_need_no_overflowing_companion_matrix():
+    """Admissible extreme constants give the poles without numpy warnings (stable formula)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = Motor(J_m=1e-300, J_l=0, r=1, B=0, R=1e-10, L=1e-300, K_t=1e9, K_b=1e9)
+        slow, fast = m.poles
+        _ = m.dominant_pole_ratio
+    assert slow.real < 0 and fast.real < 0
+    assert slow.real == pytest.approx(-(m.R * m.B + m.K_t * m.K_b) / (m.J * m.R), rel=1e-9)

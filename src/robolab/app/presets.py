@@ -74,15 +74,15 @@ PRESETS: tuple[MotorPreset, ...] = (
         r=0.5,
         B=0.0,
         R=1.0,
-        L=1e-3,
+        L=1e-5,
         K_t=0.5,
         K_b=0.5,
         overshoot=0.05,
         settling_time=1.0,
         source=(
             "Motor constants chosen so that K_m = 2 rad/(V s) and T_m = 0.5 s exactly, the "
-            "plant of the errata's worked example (M_p = 5 %, t_s = 1 s); L = 1 mH puts the "
-            "electrical pole near -1000 1/s."
+            "plant of the errata's worked example (M_p = 5 %, t_s = 1 s); L = 10 uH puts the "
+            "electrical pole near -1e5 1/s, so the full model gives the printed figures."
         ),
     ),
     MotorPreset(

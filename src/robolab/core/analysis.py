@@ -167,6 +167,21 @@ def analyze(
     response on a plottable grid, nan metrics and a warning. Raises :class:`ParameterError`
     for a bad option and :class:`AnalysisError` when a result is not finite.
     """
+    # Extreme (yet admissible) inputs overflow inside numpy; every result is checked for
+    # finiteness and turned into an AnalysisError, so numpy's RuntimeWarnings would only be
+    # noise in the studio's server log.
+    with np.errstate(all="ignore"):
+        return _analyze(system, gains, full, n_gains, n_samples, t_final)
+
+
+def _analyze(
+    system: Plant | Motor,
+    gains: Gains,
+    full: bool,
+    n_gains: int,
+    n_samples: int,
+    t_final: float | None,
+) -> Analysis:
     if not isinstance(gains, Gains):
         raise AnalysisError(f"gains must be a Gains (got {type(gains).__name__})")
     if not isinstance(system, Plant | Motor):

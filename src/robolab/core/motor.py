@@ -175,8 +175,23 @@ class Motor:
 
         One pole (the mechanical one) when L = 0.
         """
-        roots = np.roots(self.velocity_den).astype(complex)
-        return tuple(sorted((complex(p) for p in roots), key=lambda p: abs(p.real)))
+        den = self.velocity_den
+        if den.size == 2:
+            return (complex(-den[1] / den[0], 0.0),)
+        # a s^2 + b s + c with a, b, c > 0 (b >= J R > 0): divide by b, then the stable
+        # quadratic formula. np.roots would overflow for extreme (yet admissible) constants.
+        a, c = float(den[0]) / float(den[1]), float(den[2]) / float(den[1])
+        if a == 0.0 or not math.isfinite(a * c):
+            # L J underflows next to J R (or c overflows): the first-order limit s = -c
+            return (complex(-c, 0.0), complex(-math.inf, 0.0))
+        disc = 1.0 - 4.0 * a * c
+        if disc >= 0.0:
+            q = -0.5 * (1.0 + math.sqrt(disc))
+            fast = q / a
+            slow = c / q
+            return (complex(slow, 0.0), complex(fast, 0.0))
+        re, im = -0.5 / a, 0.5 * math.sqrt(-disc) / a
+        return (complex(re, im), complex(re, -im))
 
     @property
     def mechanical_pole(self) -> complex:

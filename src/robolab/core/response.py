@@ -463,9 +463,12 @@ def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
     n = t.size
     z = np.empty((p.size, n), dtype=complex)
     z[:, 0] = 1.0
-    z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
-    np.cumprod(z, axis=1, out=z)
-    out = (np.concatenate([c, c * p[None, :]]) @ z).real
+    # A runaway (unstable or absurdly fast) mode overflows to inf/nan here; the callers check
+    # the samples for finiteness and raise AnalysisError with a message, so stay quiet.
+    with np.errstate(over="ignore", invalid="ignore"):
+        z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
+        np.cumprod(z, axis=1, out=z)
+        out = (np.concatenate([c, c * p[None, :]]) @ z).real
     out[: c.shape[0]] += np.array(modes.finals[rows])[:, None]
     return out
 

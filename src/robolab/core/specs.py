@@ -103,7 +103,8 @@ def ideal_step(zeta: float, wn: float, t: np.ndarray) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     wd = wn * math.sqrt(1.0 - zeta * zeta)
     k = zeta / math.sqrt(1.0 - zeta * zeta)
-    return 1.0 - np.exp(-zeta * wn * t) * (k * np.sin(wd * t) + np.cos(wd * t))
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        return 1.0 - np.exp(-zeta * wn * t) * (k * np.sin(wd * t) + np.cos(wd * t))
 
 
 def ideal_settling_time(zeta: float, wn: float, band: float = 0.02) -> float:
