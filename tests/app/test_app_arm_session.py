@@ -24,18 +24,6 @@ from robolab.app.session import Session
 from robolab.arm import ee_pose, simulate
 
 
-@pytest.fixture
-def server() -> Iterator[viser.ViserServer]:
-    """A real viser server on a free port (no browser attached)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield s
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            s.stop()
-
-
 def make(server: viser.ViserServer, robot: str = "planar_2r", name: str = "arm") -> Session:
     """A settled session showing ``robot``."""
     s = Session(server, robot=robot_by_name(robot), name=name)

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-from collections.abc import Iterator
-
 import pytest
 import viser
 
@@ -16,18 +12,6 @@ from robolab.lessons import find_lesson, load_lessons
 
 LESSONS = load_lessons()
 CHOICES = ("arm_controller", "ct_mode", "cart_inverse", "position_error", "target_mode", "path")
-
-
-@pytest.fixture
-def server() -> Iterator[viser.ViserServer]:
-    """A real viser server on a free port (no browser attached)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield s
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            s.stop()
 
 
 def test_lessons_exist() -> None:

@@ -29,10 +29,10 @@ def motor_of(v: dict[str, Any]) -> rl.Motor:
 
 def test_presets_give_the_documented_constants() -> None:
     """Handbook preset: K_m = 2, T_m = 0.5; QUBE disk J = m r^2 / 2; CTMS as published."""
-    hb = PRESETS[0].motor()
+    hb = PRESETS[0].motor
     assert hb.K_m == 2.0
     assert hb.T_m == 0.5
-    ctms = PRESETS[1].motor()
+    ctms = PRESETS[1].motor
     assert (ctms.J, ctms.B, ctms.K_t, ctms.K_b, ctms.R, ctms.L) == (
         3.2284e-6,
         3.5077e-6,
@@ -41,7 +41,7 @@ def test_presets_give_the_documented_constants() -> None:
         4.0,
         2.75e-6,
     )
-    q = PRESETS[2]
+    q = PRESETS[2].motor
     assert q.J_l == pytest.approx(0.053 * 0.0248**2 / 2, rel=1e-15)
     assert (q.R, q.K_t, q.K_b, q.J_m, q.L) == (8.4, 0.042, 0.042, 4.0e-6, 1.16e-3)
 

@@ -7,8 +7,6 @@ synchronously on the assigning thread), so these tests go through the same handl
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import threading
 from collections.abc import Iterator
@@ -22,18 +20,6 @@ from robolab.app.model import MOTOR_FIELDS
 from robolab.app.presets import PRESETS
 from robolab.app.scene import resolve_robot
 from robolab.app.session import Session
-
-
-@pytest.fixture
-def server() -> Iterator[viser.ViserServer]:
-    """A real viser server on a free port (no browser attached)."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield s
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            s.stop()
 
 
 @pytest.fixture
@@ -212,7 +198,7 @@ def test_preset_fills_the_motor_and_spec(session: Session) -> None:
     p = session.panels
     p.inputs["preset"].value = PRESETS[1].name
     for name in MOTOR_FIELDS:
-        assert float(p.fields[name].text.value) == getattr(PRESETS[1], name)
+        assert float(p.fields[name].text.value) == getattr(PRESETS[1].motor, name)
     assert p.inputs["overshoot_pct"].value == 16.0
     assert p.fields["settling_time"].text.value == "0.04"
     assert session.values()["preset"] == "ctms"

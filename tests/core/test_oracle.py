@@ -276,6 +276,14 @@ def test_expm_equals_scipy(entries, scale):
     assert np.abs(expm(a) - ref).max() <= 1e-10 * np.abs(ref).max()
 
 
+def test_expm_does_not_over_scale_a_nilpotent_matrix():
+    """A nilpotent A with a large norm keeps 1e-10 accuracy (Al-Mohy-Higham scaling)."""
+    a = np.zeros((5, 5))
+    a[3, 4] = a[4, 2] = 1e4  # A^3 = 0, exp(A) = I + A + A^2/2; the 2005 rule squared 11 times
+    exact = np.eye(5) + a + a @ a / 2
+    assert np.abs(expm(a) - exact).max() <= 1e-10 * np.abs(exact).max()
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.one_of(plants, motors), st.booleans(), st.floats(-3, 3), st.floats(0.1, 3))
 def test_state_model_realises_the_transfer_functions(system, full, re, im):

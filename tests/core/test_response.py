@@ -197,3 +197,14 @@ def test_modal_refuses_repeated_and_zero_poles():
     assert R.modal_coefficients([-1.0, -1.0], (1.0, 2.0, 1.0), [(1.0,)]) is None
     assert R.modal_coefficients([0.0, -1.0], (1.0, 1.0, 0.0), [(1.0,)]) is None
     assert R.modal_coefficients([-1.0, -2.0], (1.0, 3.0, 2.0), [(1.0,)]) is not None
+
+
+def test_settling_when_a_sample_lies_on_the_band_edge():
+    """A sample on the 2 % edge to rounding still gives the crossing, not the sample before."""
+    zeta, wn = 0.647754924832251, 16.75  # hypothesis found it: t[112] is t_s exactly
+    ts_exact = ideal_settling_time(zeta, wn)
+    t = np.linspace(0.0, 1.5 * ts_exact, 169)
+    y = ideal_step(zeta, wn, t)
+    assert abs(abs(y[112] - 1.0) - 0.02) < 1e-15
+    m = R.step_metrics(t, y, ideal_dy(zeta, wn, t), 1.0)
+    assert m.settling_time == pytest.approx(ts_exact, rel=1e-9)

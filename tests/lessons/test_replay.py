@@ -6,12 +6,11 @@ from typing import Any
 
 import pytest
 
-from robolab.app.model import DEFAULTS, compute, fmt
+from robolab.app.model import DEFAULTS, compute, inputs_from_preset
 from robolab.app.presets import PRESETS, preset_by_name
 from robolab.lessons import load_lessons, namespace
 
 LESSONS = load_lessons()
-MOTOR_FIELDS = ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b")
 
 
 def apply(inputs: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
@@ -20,9 +19,7 @@ def apply(inputs: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
     if "preset" in settings:
         p = preset_by_name(str(settings["preset"]))
         out["preset"] = p.name
-        out.update({name: fmt(getattr(p, name)) for name in MOTOR_FIELDS})
-        out["overshoot_pct"] = round(100.0 * p.overshoot, 3)
-        out["settling_time"] = fmt(p.settling_time)
+        out.update(inputs_from_preset(p.key))
     for k, v in settings.items():
         if k != "preset":
             out[k] = v

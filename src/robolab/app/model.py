@@ -26,7 +26,7 @@ from ..core.specs import Spec
 from ..errors import ParameterError, RobolabError, check_number
 from . import plots
 from .arm_model import ArmFrame, compute_arm, is_arm, robot_by_name
-from .presets import PRESETS
+from .presets import PRESETS, preset_by_name
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -113,10 +113,10 @@ def parse_number(text: object) -> object:
     return text
 
 
-def inputs_from_preset(index: int = 0) -> dict[str, Any]:
-    """Panel values of preset ``index`` (motor constants and its suggested spec)."""
-    p = PRESETS[index]
-    out: dict[str, Any] = {name: fmt(getattr(p, name)) for name in MOTOR_FIELDS}
+def inputs_from_preset(preset: int | str = 0) -> dict[str, Any]:
+    """Panel values of a preset, by index or key/name: motor constants and its suggested spec."""
+    p = PRESETS[preset] if isinstance(preset, int) else preset_by_name(preset)
+    out: dict[str, Any] = {name: fmt(getattr(p.motor, name)) for name in MOTOR_FIELDS}
     out["overshoot_pct"] = round(100.0 * p.overshoot, 3)
     out["settling_time"] = fmt(p.settling_time)
     return out

@@ -195,6 +195,32 @@ def _xy(points: Sequence[complex]) -> tuple[list[float], list[float]]:
     return [p.real for p in points], [p.imag for p in points]
 
 
+def _points_trace(
+    points: Sequence[complex],
+    name: str,
+    hover: str,
+    symbol: str,
+    size: int,
+    color: str,
+    outline: float | None = None,
+) -> dict[str, Any]:
+    """A marker-only scatter trace of points in the s-plane, hover text ``"<hover> <s>"``."""
+    x, y = _xy(points)
+    marker: dict[str, Any] = dict(symbol=symbol, size=size, color=color)
+    if outline is not None:
+        marker["line"] = dict(width=outline, color=color)
+    return dict(
+        type="scatter",
+        x=x,
+        y=y,
+        mode="markers",
+        marker=marker,
+        name=name,
+        text=[_fmt_s(p) for p in points],
+        hovertemplate=f"{hover} %{{text}}<extra></extra>",
+    )
+
+
 def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
     """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded."""
     (x0, x1), (y0, y1), hidden = locus_view(analysis, spec)
@@ -243,66 +269,12 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
         )
     ol_p = [complex(p) for p in analysis.locus.open_loop_poles]
     ol_z = [complex(z) for z in analysis.locus.open_loop_zeros]
-    x, y = _xy(ol_p)
-    traces.append(
-        dict(
-            type="scatter",
-            x=x,
-            y=y,
-            mode="markers",
-            marker=dict(
-                symbol="x-thin", size=12, color="black", line=dict(width=2.5, color="black")
-            ),
-            name="open-loop poles",
-            text=[_fmt_s(p) for p in ol_p],
-            hovertemplate="pole %{text}<extra></extra>",
-        )
-    )
-    x, y = _xy(ol_z)
-    traces.append(
-        dict(
-            type="scatter",
-            x=x,
-            y=y,
-            mode="markers",
-            marker=dict(
-                symbol="circle-open", size=11, color="black", line=dict(width=2, color="black")
-            ),
-            name="zeros",
-            text=[_fmt_s(z) for z in ol_z],
-            hovertemplate="zero %{text}<extra></extra>",
-        )
-    )
+    traces.append(_points_trace(ol_p, "open-loop poles", "pole", "x-thin", 12, "black", 2.5))
+    traces.append(_points_trace(ol_z, "zeros", "zero", "circle-open", 11, "black", 2))
     desired = _desired_poles(analysis, spec)
-    x, y = _xy(desired)
-    traces.append(
-        dict(
-            type="scatter",
-            x=x,
-            y=y,
-            mode="markers",
-            marker=dict(
-                symbol="diamond-open", size=14, color=C_SPEC, line=dict(width=2, color=C_SPEC)
-            ),
-            name="desired poles",
-            text=[_fmt_s(p) for p in desired],
-            hovertemplate="desired %{text}<extra></extra>",
-        )
-    )
+    traces.append(_points_trace(desired, "desired poles", "desired", "diamond-open", 14, C_SPEC, 2))
     cl = [complex(p) for p in analysis.poles]
-    x, y = _xy(cl)
-    traces.append(
-        dict(
-            type="scatter",
-            x=x,
-            y=y,
-            mode="markers",
-            marker=dict(symbol="circle", size=9, color=C_LIMIT),
-            name="closed-loop poles (now)",
-            text=[_fmt_s(p) for p in cl],
-            hovertemplate="closed-loop %{text}<extra></extra>",
-        )
-    )
+    traces.append(_points_trace(cl, "closed-loop poles (now)", "closed-loop", "circle", 9, C_LIMIT))
     annotations: list[dict[str, Any]] = []
     if hidden:
         far = ", ".join(_fmt_s(p) for p in sorted(hidden, key=lambda p: p.real)[:3])

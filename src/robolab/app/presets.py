@@ -26,41 +26,14 @@ class MotorPreset:
     """Short identifier used in session values and lesson files ("handbook", "ctms", "qube")."""
     name: str
     """Name shown in the dropdown."""
-    J_m: float
-    """Rotor inertia [kg m^2]."""
-    J_l: float
-    """Load (link) inertia [kg m^2]."""
-    r: float
-    """Gear ratio, link speed / motor speed [-]."""
-    B: float
-    """Viscous damping at the motor shaft [N m s/rad]."""
-    R: float
-    """Armature resistance [Ohm]."""
-    L: float
-    """Armature inductance [H]."""
-    K_t: float
-    """Torque constant [N m/A]."""
-    K_b: float
-    """Back-EMF constant [V s/rad]."""
+    motor: Motor
+    """The motor constants (SI units; their docstrings are on :class:`Motor`)."""
     overshoot: float
     """Suggested maximum overshoot, a fraction [-]."""
     settling_time: float
     """Suggested 2 % settling time [s]."""
     source: str
     """Where the numbers come from (shown under the dropdown)."""
-
-    def motor(self) -> Motor:
-        """The :class:`Motor` of this preset."""
-        return Motor(
-            J_m=self.J_m,
-            J_l=self.J_l,
-            r=self.r,
-            B=self.B,
-            R=self.R,
-            L=self.L,
-            K_t=self.K_t,
-            K_b=self.K_b,
-        )
 
 
 PRESETS: tuple[MotorPreset, ...] = (
@@ -69,14 +42,16 @@ PRESETS: tuple[MotorPreset, ...] = (
         # = 0.5 exactly (corrected 176.5-176.6; all values are binary fractions).
         key="handbook",
         name="Handbook worked example (K_m = 2, T_m = 0.5)",
-        J_m=0.0625,
-        J_l=0.25,
-        r=0.5,
-        B=0.0,
-        R=1.0,
-        L=1e-5,
-        K_t=0.5,
-        K_b=0.5,
+        motor=Motor(
+            J_m=0.0625,
+            J_l=0.25,
+            r=0.5,
+            B=0.0,
+            R=1.0,
+            L=1e-5,
+            K_t=0.5,
+            K_b=0.5,
+        ),
         overshoot=0.05,
         settling_time=1.0,
         source=(
@@ -88,14 +63,16 @@ PRESETS: tuple[MotorPreset, ...] = (
     MotorPreset(
         key="ctms",
         name="CTMS DC motor",
-        J_m=3.2284e-6,
-        J_l=0.0,
-        r=1.0,
-        B=3.5077e-6,
-        R=4.0,
-        L=2.75e-6,
-        K_t=0.0274,
-        K_b=0.0274,
+        motor=Motor(
+            J_m=3.2284e-6,
+            J_l=0.0,
+            r=1.0,
+            B=3.5077e-6,
+            R=4.0,
+            L=2.75e-6,
+            K_t=0.0274,
+            K_b=0.0274,
+        ),
         overshoot=0.16,
         settling_time=0.04,
         source=(
@@ -107,15 +84,17 @@ PRESETS: tuple[MotorPreset, ...] = (
     MotorPreset(
         key="qube",
         name="Quanser QUBE-Servo 2 with inertia disk",
-        J_m=4.0e-6,
-        # The disk is a solid cylinder: J = m r^2 / 2 = 0.053 * 0.0248^2 / 2 = 1.63e-5 kg m^2.
-        J_l=QUBE_DISK_MASS * QUBE_DISK_RADIUS**2 / 2.0,
-        r=1.0,
-        B=0.0,
-        R=8.4,
-        L=1.16e-3,
-        K_t=0.042,
-        K_b=0.042,
+        motor=Motor(
+            J_m=4.0e-6,
+            # The disk is a solid cylinder: J = m r^2 / 2 = 0.053 * 0.0248^2 / 2 = 1.63e-5 kg m^2.
+            J_l=QUBE_DISK_MASS * QUBE_DISK_RADIUS**2 / 2.0,
+            r=1.0,
+            B=0.0,
+            R=8.4,
+            L=1.16e-3,
+            K_t=0.042,
+            K_b=0.042,
+        ),
         overshoot=0.05,
         settling_time=0.25,
         source=(

@@ -48,7 +48,7 @@ from .arm_model import (
 )
 from .arm_panels import ArmPanels, apply_visibility, build_arm_panels, chart_series
 from .lesson_panel import LessonPane
-from .model import DEFAULTS, GAIN_MODES, MOTOR_FIELDS, Frame, fmt
+from .model import DEFAULTS, GAIN_MODES, MOTOR_FIELDS, Frame, fmt, inputs_from_preset
 from .panels import Echo, Panels, build_panels, status_html
 from .presets import MotorPreset, preset_by_name
 from .scene import ArmScene, Player, RobotView, camera_for, playback_rate
@@ -568,12 +568,13 @@ class Session:
     def _fill_preset(self, p: MotorPreset) -> None:
         # Called with self._lock held.
         self._values["preset"] = p.key
+        values = inputs_from_preset(p.key)
         for f in MOTOR_FIELDS:
-            text = fmt(getattr(p, f))
+            text = values[f]
             self.panels.fields[f].set(text)
             self._values[f] = text
-        pct = round(100.0 * p.overshoot, 3)
-        ts = fmt(p.settling_time)
+        pct = values["overshoot_pct"]
+        ts = values["settling_time"]
         with self.echo.suppressed():
             self.panels.inputs["overshoot_pct"].value = pct
         self.panels.fields["settling_time"].set(ts)

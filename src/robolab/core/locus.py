@@ -278,18 +278,8 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     the small roots of such rows).
     """
     n = a.shape[0]
-    a3 = a * (1.0 / 3.0)
-    aa = a3 * a3
-    big_p = b * (1.0 / 3.0) - aa
-    big_q = 0.5 * c + a3 * (aa - 0.5 * b)
-    disc = big_q * big_q + big_p * big_p * big_p
-    u = np.cbrt(-big_q - np.copysign(np.sqrt(np.abs(disc)), big_q))
-    t = u - big_p / u
-    three = disc < 0.0
-    if three.any():
-        idx = np.flatnonzero(three)
-        m = np.sqrt(-big_p[idx])
-        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) * (1.0 / 3.0)
+    a3, t, idx, m, theta = _cardano(a, b, c)
+    if idx.size:
         two_m = 2.0 * m
         sh = a3[idx]
         t0 = two_m * np.cos(theta)  # largest
@@ -326,6 +316,22 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def _cubic_max_real(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """The largest real root of x^3 + a x^2 + b x + c (real 1-D arrays, Cardano / Viete)."""
+    a3, t, idx, m, theta = _cardano(a, b, c)
+    if idx.size:
+        t[idx] = 2.0 * m * np.cos(theta)
+    return t - a3
+
+
+def _cardano(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The depressed form of x^3 + a x^2 + b x + c, x = t - a/3, t^3 + 3P t + 2Q = 0.
+
+    Returns a/3; Cardano's real root t = u - P/u with the cancellation-free
+    u = cbrt(-Q - sign(Q) sqrt(|D|)), D = Q^2 + P^3 (valid where D >= 0); the indices where
+    D < 0 (three real roots) and there Viete's m = sqrt(-P) and theta, the roots being
+    2 m cos(theta - 2 pi k/3).
+    """
     a3 = a * (1.0 / 3.0)
     aa = a3 * a3
     big_p = b * (1.0 / 3.0) - aa
@@ -333,13 +339,13 @@ def _cubic_max_real(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     disc = big_q * big_q + big_p * big_p * big_p
     u = np.cbrt(-big_q - np.copysign(np.sqrt(np.abs(disc)), big_q))
     t = u - big_p / u
-    three = disc < 0.0
-    if three.any():
-        idx = np.flatnonzero(three)
+    idx = np.flatnonzero(disc < 0.0)
+    if idx.size:
         m = np.sqrt(-big_p[idx])
         theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) * (1.0 / 3.0)
-        t[idx] = 2.0 * m * np.cos(theta)
-    return t - a3
+    else:
+        m = theta = idx.astype(float)
+    return a3, t, idx, m, theta
 
 
 def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

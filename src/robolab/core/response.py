@@ -301,37 +301,111 @@ _PADE = {
         1.0,
     ),
 }
-_THETA = ((3, 1.495585217958292e-2), (5, 2.539398330063230e-1), (7, 9.504178996162932e-1))
-_THETA_9 = 2.097847961257068
-_THETA_13 = 5.371920351148152
+_THETA = {
+    3: 1.495585217958292e-2,
+    5: 2.539398330063230e-1,
+    7: 9.504178996162932e-1,
+    9: 2.097847961257068,
+    13: 5.371920351148152,
+}
 _PADE_ODD = {m: np.array(b[1::2]) for m, b in _PADE.items()}
 _PADE_EVEN = {m: np.array(b[0::2]) for m, b in _PADE.items()}
+# 1/|c_(2m+1)|: the leading coefficient of the [m/m] Pade approximant's backward-error series
+# (Al-Mohy and Higham 2009, after eq. 5.1; the same numbers as scipy's _ell).
+_ELL_C = {
+    3: 100800.0,
+    5: 10059033600.0,
+    7: 4487938430976000.0,
+    9: 5914384781877411840000.0,
+    13: 113250775606021113483283660800000000.0,
+}
+
+
+def _norm1(a: np.ndarray) -> float:
+    return float(np.abs(a).sum(axis=0).max())
+
+
+class _Ell:
+    """Extra squarings so the [m/m] approximant of a non-normal A stays accurate.
+
+    Al-Mohy and Higham (2009), eq. 5.1: for 2^-s A, alpha = |c_(2m+1)| || |A|^(2m+1) ||_1
+    2^(-2ms) / ||A||_1 and ell = max(ceil(log2(alpha/u)/(2m)), 0). The norms of the powers
+    are computed exactly (the matrices here are a few rows), as in scipy's ``_ell``, and
+    one sequence (|A|^T)^k 1 serves every m.
+    """
+
+    def __init__(self, a: np.ndarray) -> None:
+        self._abs_t = np.abs(a).T
+        self._norm = float(self._abs_t.sum(axis=1).max())
+        self._v = np.ones(a.shape[0])
+        self._k = 0
+
+    def __call__(self, m: int, s: int = 0) -> int:
+        p = 2 * m + 1
+        while self._k < p:
+            self._v = self._abs_t @ self._v
+            self._k += 1
+        power_norm = float(self._v.max())
+        if self._norm == 0.0 or power_norm == 0.0 or not math.isfinite(power_norm):
+            return 0
+        log2_alpha = math.log2(power_norm / (self._norm * _ELL_C[m])) - 2 * m * s
+        return max(math.ceil((log2_alpha + 53.0) / (2 * m)), 0)
 
 
 def expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Pade approximant (Higham 2005).
+    """Matrix exponential by scaling and squaring of a Pade approximant.
 
-    numpy only, on purpose: ``scipy.linalg.expm`` runs in scipy's own OpenBLAS, whose
-    worker threads fall asleep between calls; on a loaded 2-core machine waking them took
-    ~10 ms (median) after other work, against ~20 us here (see the bench notes).
-    Degree m in {3, 5, 7, 9, 13} is picked from the 1-norm; above theta_13 the matrix is
-    scaled by 2^-s and the result squared s times. Checked against scipy in the tests.
+    Al-Mohy and Higham (2009), Algorithm 5.1, the algorithm of ``scipy.linalg.expm``: the
+    degree m in {3, 5, 7, 9, 13} and the squarings s are chosen from ||A^k||^(1/k) rather
+    than ||A||, with the extra squarings ell(A, m) of eq. 5.1, so strongly non-normal or
+    nilpotent matrices are not over-scaled (the 2005 algorithm loses digits there). numpy
+    only, on purpose: ``scipy.linalg.expm`` runs in scipy's own OpenBLAS, whose worker threads
+    fall asleep between calls; on a loaded 2-core machine waking them took ~10 ms (median)
+    after other work, against tens of us here (see the bench notes). Checked against scipy
+    in the tests.
     """
     n = a.shape[0]
-    norm = float(np.abs(a).sum(axis=0).max())
-    s = 0
-    if norm <= _THETA_9:
-        m = next((m for m, th in _THETA if norm <= th), 9)
-    else:
-        m = 13
-        if norm > _THETA_13:
-            s = math.ceil(math.log2(norm / _THETA_13))
-            a = a * (0.5**s)
+    if not np.isfinite(a).all():
+        return np.full_like(a, np.nan)
     a2 = a @ a
-    pw = [np.eye(n), a2]
-    for _ in range(m // 2 - 1):
-        pw.append(pw[-1] @ a2)
-    stack = np.stack(pw).reshape(len(pw), n * n)
+    a4 = a2 @ a2
+    a6 = a2 @ a4
+    pw = [np.eye(n), a2, a4, a6]
+    d4 = _norm1(a4) ** 0.25
+    d6 = _norm1(a6) ** (1.0 / 6.0)
+    eta1 = max(d4, d6)
+    ell = _Ell(a)
+    s = 0
+    m = 0
+    if eta1 <= _THETA[3] and ell(3) == 0:
+        m = 3
+    elif eta1 <= _THETA[5] and ell(5) == 0:
+        m = 5
+    else:
+        a8 = a4 @ a4
+        d8 = _norm1(a8) ** 0.125
+        eta3 = max(d6, d8)
+        if eta3 <= _THETA[7] and ell(7) == 0:
+            m = 7
+        elif eta3 <= _THETA[9] and ell(9) == 0:
+            m = 9
+            pw.append(a8)
+        else:
+            m = 13
+            d10 = _norm1(a4 @ a6) ** 0.1
+            eta5 = min(eta3, max(d8, d10))
+            if not math.isfinite(eta5):  # the powers overflowed: scale by the 1-norm
+                eta5 = _norm1(a)
+            if eta5 > _THETA[13]:
+                s = math.ceil(math.log2(eta5 / _THETA[13]))
+            s += ell(13, s)
+            if s:
+                a = a * (0.5**s)
+                pw = [pw[0]] + [p * (0.25 ** (k * s)) for k, p in enumerate(pw[1:], 1)]
+            a8 = pw[2] @ pw[2]
+            pw += [a8, pw[2] @ pw[3], pw[3] @ pw[3]]
+    k = m // 2 + 1
+    stack = np.stack(pw[:k]).reshape(k, n * n)
     u = a @ (_PADE_ODD[m] @ stack).reshape(n, n)
     v = (_PADE_EVEN[m] @ stack).reshape(n, n)
     r = np.linalg.solve(v - u, v + u)
@@ -756,7 +830,11 @@ def settling_of(
     h, c = _interval(t, y, dy, i)
     level = final + math.copysign(tol, float(y[i]) - final)
     x = _crossing(c, level, last=True)
-    ts = float(t[i]) + h * (x if x is not None else 0.0)
+    if x is None:
+        # Sample i is outside and i+1 inside, so the crossing exists; the cubic shows no
+        # sign change only when a sample lies on the band edge to rounding: take that end.
+        x = 1.0 if abs(_cval(c, 1.0) - level) < abs(_cval(c, 0.0) - level) else 0.0
+    ts = float(t[i]) + h * x
     lo, hi = float(t[i]), float(t[i + 1])
     # an excursion hidden between two samples inside the band needs an extremum there (a
     # sign change of y'), and can only rise above the samples' deviation by about
