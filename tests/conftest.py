@@ -3,6 +3,10 @@
 Browser tests are marked ``@pytest.mark.browser``. When Playwright or Debian's Chromium is
 missing they are skipped, unless ``ROBOLAB_REQUIRE_BROWSER=1`` (set by ``.ci/run``), in
 which case the fixture errors so CI cannot pass without running them.
+
+Hypothesis explores new random examples on every local run (failures are kept in
+``.hypothesis/`` and replayed first). ``HYPOTHESIS_PROFILE=ci`` (set by ``.ci/run``) makes the
+examples a fixed function of each test, so CI gives the same verdict on the same commit.
 """
 
 from __future__ import annotations
@@ -13,6 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 VIEWPORT = {"width": 1440, "height": 900}
 """Browser window size of the browser tests and screenshots."""

@@ -211,8 +211,13 @@ def test_voltage_equals_control(loop):
     ref = control.step_response(tv, T=a.voltage.t).outputs
     scale = max(1.0, float(np.abs(ref).max()))
     assert np.abs(a.voltage.e - ref).max() <= 1e-6 * scale
-    fine = np.linspace(0.0, a.voltage.t[-1], 50_001)
-    peak = np.abs(control.step_response(tv, T=fine).outputs).max()
+    # the reference grid must resolve the fastest mode too (stiff loops peak early)
+    t_end = float(a.voltage.t[-1])
+    t_fast = min(t_end, 20.0 / float(np.abs(np.asarray(a.poles)).max()))
+    peak = max(
+        np.abs(control.step_response(tv, T=np.linspace(0.0, t1, n)).outputs).max()
+        for t1, n in ((t_end, 50_001), (t_fast, 20_001))
+    )
     assert a.voltage.peak == pytest.approx(peak, rel=1e-5)
 
 

@@ -749,11 +749,14 @@ Exact = Callable[[float], tuple[float, float, float]]
 def _newton(exact: Exact, which: int, level: float, x: float, lo: float, hi: float) -> float:
     """Solve y^(which)(x) = level by Newton inside [lo, hi] from the Hermite estimate x.
 
-    Keeps x if a step leaves the interval (the Hermite value is then the answer). Newton
-    converges quadratically from the Hermite estimate, so once a correction is below 1e-7
-    of the interval the next one would be below rounding: stop there.
+    Newton converges quadratically from a good Hermite estimate, so once a correction is
+    below 1e-7 of the interval the next one would be below rounding: stop there. When a step
+    leaves the interval or six steps do not converge (a coarse interval over a fast mode, where
+    the Hermite estimate is poor), the root is bracketed by the interval's ends and found by
+    safeguarded Newton; without a bracket the Hermite value is kept.
     """
     tiny = 1e-7 * (hi - lo)
+    x0 = x
     for _ in range(6):
         v = exact(x)
         d = v[which + 1]
@@ -761,8 +764,40 @@ def _newton(exact: Exact, which: int, level: float, x: float, lo: float, hi: flo
             return x
         xn = x - (v[which] - level) / d
         if not lo <= xn <= hi:
-            return x
+            break
         if abs(xn - x) <= tiny:
+            return xn
+        x = xn
+    return _bracketed(exact, which, level, x0, lo, hi)
+
+
+def _bracketed(exact: Exact, which: int, level: float, x: float, lo: float, hi: float) -> float:
+    """Safeguarded Newton (bisection when a step leaves the bracket) for y^(which) = level."""
+    flo = exact(lo)[which] - level
+    fhi = exact(hi)[which] - level
+    if flo == 0.0:
+        return lo
+    if fhi == 0.0:
+        return hi
+    if (flo < 0.0) == (fhi < 0.0):
+        return x
+    neg_lo = flo < 0.0
+    if not lo < x < hi:
+        x = 0.5 * (lo + hi)
+    for _ in range(100):
+        v = exact(x)
+        f = v[which] - level
+        if f == 0.0:
+            return x
+        if (f < 0.0) == neg_lo:
+            lo = x
+        else:
+            hi = x
+        d = v[which + 1]
+        xn = x - f / d if d != 0.0 else 0.5 * (lo + hi)
+        if not lo < xn < hi:
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-15 * max(1.0, abs(x)) or hi - lo <= 1e-15 * max(1.0, abs(x)):
             return xn
         x = xn
     return x
