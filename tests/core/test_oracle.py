@@ -276,7 +276,8 @@ def test_metrics_equal_step_info_on_a_fine_grid(loop):
 def test_expm_equals_scipy(entries, scale):
     """The numpy-only expm equals scipy.linalg.expm to 1e-10 relative."""
     a = np.array(entries).reshape(5, 5) * scale
-    ref = scipy.linalg.expm(a)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing cases are assumed away
+        ref = scipy.linalg.expm(a)
     assume(np.isfinite(ref).all() and np.abs(ref).max() < 1e200)
     assert np.abs(expm(a) - ref).max() <= 1e-10 * np.abs(ref).max()
 

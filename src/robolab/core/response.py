@@ -339,16 +339,22 @@ class _Ell:
         self._norm = float(self._abs_t.sum(axis=1).max())
         self._v = np.ones(a.shape[0])
         self._k = 0
+        self._log2_power = 0.0  # log2 || |A|^k ||_1, kept as a log so it cannot overflow
 
     def __call__(self, m: int, s: int = 0) -> int:
         p = 2 * m + 1
-        while self._k < p:
-            self._v = self._abs_t @ self._v
+        while self._k < p and self._log2_power > -math.inf:
+            v = self._abs_t @ self._v
+            top = float(v.max())
+            if not top > 0.0 or not math.isfinite(top):  # nilpotent |A|, or NaN input
+                self._log2_power = -math.inf
+                break
+            self._v = v / top
+            self._log2_power += math.log2(top)
             self._k += 1
-        power_norm = float(self._v.max())
-        if self._norm == 0.0 or power_norm == 0.0 or not math.isfinite(power_norm):
+        if self._norm == 0.0 or not math.isfinite(self._log2_power):
             return 0
-        log2_alpha = math.log2(power_norm / (self._norm * _ELL_C[m])) - 2 * m * s
+        log2_alpha = self._log2_power - math.log2(self._norm * _ELL_C[m]) - 2 * m * s
         return max(math.ceil((log2_alpha + 53.0) / (2 * m)), 0)
 
 
@@ -409,8 +415,12 @@ def expm(a: np.ndarray) -> np.ndarray:
     u = a @ (_PADE_ODD[m] @ stack).reshape(n, n)
     v = (_PADE_EVEN[m] @ stack).reshape(n, n)
     r = np.linalg.solve(v - u, v + u)
-    for _ in range(s):
-        r = r @ r
+    if s:
+        # exp(A) itself may overflow (an unstable mode over a long step): the result is then
+        # inf/NaN, which every caller checks, so the squarings run without numpy warnings
+        with np.errstate(over="ignore", invalid="ignore"):
+            for _ in range(s):
+                r = r @ r
     return r
 
 
