@@ -10,14 +10,15 @@ disturbance on the same grid, and ``step_info``. Then the same pair for the CTMS
 
 Each call is timed on its own, the three measurements of a case run in interleaved blocks
 (with a pause before each) so that their medians cover the same stretch of time; the
-medians are printed in wall-clock and in CPU time of this process, with the fastest call.
-The machine is shared (other sessions run browsers and test suites on its 2 cores), so the
-wall clock also counts time spent waiting for a core: the 1 ms budget of analyze()
-(single-threaded, so its CPU time is its cost on one core) is judged on CPU time. The
+medians are printed in wall-clock and in CPU time of the calling thread, with the fastest
+call. The machine is shared (other sessions run browsers and test suites on its 2 cores), so
+the wall clock also counts time spent waiting for a core: the 1 ms budget of analyze()
+(single-threaded, so its thread's CPU time is its cost on one core) is judged on CPU time.
+The thread's, not the process's: python-control's BLAS worker threads keep spinning for a
+while after its blocks and would be billed to analyze() by ``time.process_time``. The
 speed-up is judged on wall-clock time, both paths measured in the same run under the same
-load: python-control's CPU time also counts its BLAS worker threads on the other core
-(about twice its wall time here), which would flatter the ratio. The load average is
-printed too. ``--check`` makes a missed budget exit with status 1.
+load (CPU time would leave out python-control's BLAS threads). The load average is printed
+too. ``--check`` makes a missed budget exit with status 1.
 
 ``analyze()`` memoises the plant's state model per (system, full) (frozen inputs, as the
 studio re-analyses one motor under changing gains); the cold figure, with that memo cleared
@@ -38,7 +39,7 @@ from collections.abc import Callable
 __all__ = ["ANALYZE_BUDGET", "RATIO_BUDGET", "add_arguments", "run"]
 
 ANALYZE_BUDGET = 1e-3
-"""Median CPU time allowed for one analyze() of the worked PID loop [s]."""
+"""Median CPU time (calling thread) allowed for one analyze() of the worked PID loop [s]."""
 
 RATIO_BUDGET = 30.0
 """Required speed-up over the python-control path (medians of wall-clock time)."""
@@ -82,7 +83,7 @@ def _time_interleaved(
     interleaved, so every median covers the same stretch of time (on a shared machine the
     speed drifts by tens of percent from one minute to the next).
     """
-    perf, proc = time.perf_counter, time.process_time
+    perf, proc = time.perf_counter, time.thread_time
     walls: list[list[float]] = [[] for _ in fns]
     cpus: list[list[float]] = [[] for _ in fns]
     for b in range(BLOCKS):
@@ -176,6 +177,7 @@ def _analysis(repeats: int) -> bool:
     from ..core.specs import Spec
 
     print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print("(CPU = CPU time of the calling thread; wall = elapsed time)")
     worked = Plant(K_m=2.0, T_m=0.5)
     pid = design(worked, Spec(0.05, 1.0), "PID", extra_pole=20.0)
     cpu, ratio = _case("worked example, PID d = 20 (budget case)", worked, pid, repeats)
