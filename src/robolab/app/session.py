@@ -394,24 +394,20 @@ class Session:
 
     def on_field_text(self, key: str) -> None:
         """The text box of LogField ``key`` changed: record it, move its slider."""
-        if self.echo.active or self._closed:
-            return
-        with self._lock:
-            fld = self.panels.fields.get(key)
-            if fld is None:
-                return
-            self._values[key] = fld.slider_from_text()
-            self._bump()
+        self._on_field(key, from_text=True)
 
     def on_field_slider(self, key: str) -> None:
         """The log slider of LogField ``key`` moved: write 10**position into its box."""
+        self._on_field(key, from_text=False)
+
+    def _on_field(self, key: str, from_text: bool) -> None:
         if self.echo.active or self._closed:
             return
         with self._lock:
             fld = self.panels.fields.get(key)
             if fld is None:
                 return
-            self._values[key] = fld.text_from_slider()
+            self._values[key] = fld.slider_from_text() if from_text else fld.text_from_slider()
             self._bump()
 
     def on_input(self, key: str) -> None:
