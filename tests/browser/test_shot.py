@@ -20,6 +20,7 @@ from robolab.app.model import DEFAULTS
 from robolab.app.scene import resolve_robot
 from robolab.app.session import Session
 from robolab.errors import ParameterError, RobotError
+from robolab.lessons import LessonError
 from robolab.tools import browser as br
 from robolab.tools import shot
 
@@ -271,6 +272,53 @@ def test_take_shot_applies_robot_and_controller(
     assert result.readiness.time_plot_points.get("Step response", 0) > 50
     assert result.readiness.robot_meshes > 0
     check_like_baseline(out, "studio_planar_2r_pid", failure_dir)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"step": 2}, ParameterError, "--step and --solved need --lesson ID"),
+        ({"solved": True}, ParameterError, "--step and --solved need --lesson ID"),
+        (
+            {"lesson": "pd-zero", "step": 4},
+            ParameterError,
+            "--step must be in 1..3 for lesson 'pd-zero' (got 4)",
+        ),
+        ({"lesson": "pd-zero", "step": 0}, ParameterError, "--step must be in 1..3"),
+        ({"lesson": "nosuch"}, LessonError, "no lesson 'nosuch'; lessons: motor-model, "),
+    ],
+)
+def test_take_shot_checks_lesson_and_step_before_any_browser(
+    tmp_path: Path, kwargs: dict[str, Any], error: type[Exception], message: str
+) -> None:
+    """A bad --lesson / --step / --solved raises its message before Chromium is needed."""
+    with pytest.raises(error) as exc:
+        shot.take_shot(tmp_path / "x.png", **kwargs)
+    assert str(exc.value).startswith(message)
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_cli_unknown_lesson_exits_2_listing_the_lessons(tmp_path: Path) -> None:
+    """`robolab shot --lesson nosuch` exits 2 and names the lessons that exist."""
+    r = run_cli("--lesson", "nosuch", "--out", str(tmp_path / "x.png"))
+    assert r.returncode == 2
+    assert r.stderr.startswith("robolab shot: no lesson 'nosuch'; lessons: motor-model, specs")
+
+
+@pytest.mark.browser
+def test_take_shot_opens_a_lesson_step_as_a_student_reaches_it(
+    chromium: Any, tmp_path: Path
+) -> None:
+    """--lesson pd-zero --step 2 --solved replays step 1's solution, then solves step 2."""
+    out = tmp_path / "lesson.png"
+    result = shot.take_shot(out, lesson="pd-zero", step=2, solved=True, browser=chromium)
+    assert out.is_file() and Image.open(out).size == br.DEFAULT_SIZE
+    assert result.values["controller"] == "PD"  # step 1's solution
+    assert float(result.values["settling_time"]) == 3.0  # step 2's solution
+    assert result.readiness.state == "ready"
+    unsolved = shot.take_shot(out, lesson="pd-zero", step=2, browser=chromium)
+    assert unsolved.values["controller"] == "PD"
+    assert float(unsolved.values["settling_time"]) == 1.0  # step 2 opens at the 1 s spec
 
 
 @pytest.mark.browser

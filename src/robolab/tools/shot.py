@@ -275,11 +275,18 @@ def take_shot(
     scale: float = 1.0,
     timeout_s: float = 120.0,
     browser: Any = None,
+    lesson: str | None = None,
+    step: int = 1,
+    solved: bool = False,
 ) -> ShotResult:
     """Save a PNG of a fresh studio to ``out`` and return what was shown.
 
     ``values`` are ``--set`` texts by input name (see :func:`apply_values`); ``browser``
-    reuses a launched Playwright browser (tests), else one is started and closed. Raises
+    reuses a launched Playwright browser (tests), else one is started and closed.
+    ``lesson`` opens that lesson in the lesson pane at ``step`` (1-based) as a student who
+    has done the steps before it sees it (their settings and "Show me" solutions replayed,
+    then the step's own settings); ``solved`` also applies the step's solution. ``values``
+    are applied last. Raises
     :class:`robolab.errors.RobolabError` for bad values or robots,
     :class:`robolab.tools.browser.BrowserUnavailable` without Chromium, ``TimeoutError``
     (Playwright's) when the page does not become ready, ``RuntimeError`` on an internal
@@ -291,9 +298,10 @@ def take_shot(
     if out.suffix.lower() != ".png":
         raise ParameterError(f"--out must name a .png file (got {str(out)!r})", "out")
     checked = parse_sets([f"{k}={v}" for k, v in (values or {}).items()])
+    _check_lesson_step(lesson, step, solved)
     if browser is None:
         br.require_chromium()
-    studio = Studio(host="127.0.0.1", port=0, robot=robot)
+    studio = Studio(host="127.0.0.1", port=0, robot=robot, lesson=lesson)
     try:
         with _browser(browser) as b:
             page = br.new_page(b, size, scale=scale)
@@ -303,6 +311,8 @@ def take_shot(
                 if not sessions:
                     raise TimeoutError(f"no studio session within {timeout_s:g} s")
                 session = sessions[0]
+                if lesson is not None:
+                    _open_step(session, step, solved)
                 apply_values(session, checked)
                 if not session.wait_settled(timeout_s):
                     raise TimeoutError(f"the studio did not compute within {timeout_s:g} s")
@@ -331,6 +341,32 @@ def take_shot(
                 page.context.close()
     finally:
         studio.stop()
+
+
+def _check_lesson_step(lesson: str | None, step: int, solved: bool) -> None:
+    """ParameterError (or LessonError) for an unknown lesson or a step outside it."""
+    from ..lessons import find_lesson
+
+    if lesson is None:
+        if step != 1 or solved:
+            raise ParameterError("--step and --solved need --lesson ID", "step")
+        return
+    n = len(find_lesson(lesson).steps)
+    if not 1 <= step <= n:
+        raise ParameterError(f"--step must be in 1..{n} for lesson {lesson!r} (got {step})", "step")
+
+
+def _open_step(session: Any, step: int, solved: bool) -> None:
+    """Bring the session's lesson pane to ``step`` as a student who did the steps before."""
+    pane = session.lesson_pane
+    if pane is None or pane.lesson is None:
+        raise RobolabError("the studio opened without its lesson pane")
+    for i in range(step - 1):
+        pane.go(i)
+        pane.solve()
+    pane.go(step - 1)
+    if solved:
+        pane.solve()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -381,6 +417,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SECONDS",
         help="give up when the studio is not drawn within this time (default %(default)s)",
     )
+    parser.add_argument(
+        "--lesson",
+        default=None,
+        metavar="ID",
+        help="open this lesson (e.g. pd-zero) in the lesson pane, as `robolab serve --lesson`",
+    )
+    parser.add_argument(
+        "--step",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --lesson: show step N (1-based) as a student who did the steps before it "
+        "sees it (their settings and solutions replayed); default 1",
+    )
+    parser.add_argument(
+        "--solved",
+        action="store_true",
+        help='with --lesson: also apply the step\'s "Show me" solution (its check then passes)',
+    )
     parser.add_argument("--out", required=True, metavar="FILE.png", help="PNG file to write")
 
 
@@ -402,6 +457,9 @@ def run(args: argparse.Namespace) -> int:
             size=size,
             scale=args.scale,
             timeout_s=args.timeout,
+            lesson=args.lesson,
+            step=args.step,
+            solved=args.solved,
         )
     except br.BrowserUnavailable as exc:
         print(f"robolab shot: {exc}", file=sys.stderr)
