@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
 from robolab.lessons import SETTABLE, LessonError, find_lesson, load_lesson, load_lessons
+from robolab.lessons.context import NAMES
 
 GOOD = """+++
 id = "demo"
@@ -128,3 +130,11 @@ def test_duplicate_ids_are_refused(tmp_path):
     with pytest.raises(LessonError) as info:
         load_lessons(tmp_path)
     assert str(info.value) == "duplicate lesson id(s): demo"
+
+
+def test_authors_guide_lists_exactly_the_check_names():
+    """lessons/README.md's "Names a check can read" section lists exactly context.NAMES."""
+    text = (Path(__file__).parents[2] / "lessons" / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Names a check can read", 1)[1].split("\n## ", 1)[0]
+    listed = set(re.findall(r"`([a-z_]+(?:\.[A-Za-z_]+)?)`", section))
+    assert listed == set(NAMES)
