@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import decade
 
 import robolab
 from robolab import AnalysisError, Gains, Motor, ParameterError, Plant, Spec, design
@@ -19,11 +20,6 @@ WORKED = Plant(K_m=2.0, T_m=0.5)
 SPEC = Spec(0.05, 1.0)
 PID = design(WORKED, SPEC, "PID", extra_pole=20.0)
 CTMS = Motor(J_m=3.2284e-6, J_l=0.0, r=1.0, B=3.5077e-6, R=4.0, L=2.75e-6, K_t=0.0274, K_b=0.0274)
-
-
-def decade(lo: float, hi: float):
-    """Floats spread evenly over decades between lo and hi."""
-    return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e)
 
 
 def test_public_api_exports_analyze():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from strategies import decade, plants
 
 from robolab import DesignError, Gains, Motor, ParameterError, Plant, Spec, design
 
@@ -16,12 +17,6 @@ WORKED = Plant(K_m=2.0, T_m=0.5)
 SPEC = Spec(0.05, 1.0)
 
 
-def decade(lo: float, hi: float):
-    """Floats spread evenly over decades between lo and hi."""
-    return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e)
-
-
-plants = st.builds(Plant, K_m=decade(1e-2, 1e3), T_m=decade(1e-3, 10.0))
 specs = st.builds(Spec, overshoot=st.floats(0.001, 0.6), settling_time=decade(1e-2, 10.0))
 
 

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
+from strategies import decade, manual_gains, plants
 
 from robolab import Gains, Motor, ParameterError, Plant
 from robolab.core import locus as L
@@ -17,24 +18,6 @@ from robolab.core.response import loop_polys, plant_model
 
 WORKED = Plant(K_m=2.0, T_m=0.5)
 CTMS = Motor(J_m=3.2284e-6, J_l=0.0, r=1.0, B=3.5077e-6, R=4.0, L=2.75e-6, K_t=0.0274, K_b=0.0274)
-
-
-def decade(lo: float, hi: float):
-    """Floats spread evenly over decades between lo and hi."""
-    return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e)
-
-
-plants = st.builds(Plant, K_m=decade(1e-2, 1e3), T_m=decade(1e-3, 10.0))
-
-
-@st.composite
-def gains_st(draw):
-    """P, PD or PID gains over decades."""
-    kind = draw(st.sampled_from(["P", "PD", "PID"]))
-    kp = draw(decade(1e-2, 1e3))
-    kd = draw(decade(1e-3, 10.0)) if kind != "P" else 0.0
-    ki = draw(decade(1e-2, 1e3)) if kind == "PID" else 0.0
-    return Gains(kp, kd, ki, controller=kind)
 
 
 def locus_of(system, gains: Gains, full: bool = True) -> L.Locus:
@@ -126,7 +109,7 @@ def test_roots_scalar_keeps_zero_roots_exact():
 
 
 @settings(max_examples=60, deadline=None)
-@given(plant=plants, gains=gains_st(), seed=st.integers(0, 2**32 - 1))
+@given(plant=plants, gains=manual_gains(), seed=st.integers(0, 2**32 - 1))
 def test_matching_equals_sequential_hungarian(plant, gains, seed):
     """match_branches gives the same branches as linear_sum_assignment row after row."""
     lc = locus_of(plant, gains)
@@ -152,7 +135,7 @@ def test_matching_equals_sequential_hungarian(plant, gains, seed):
 
 
 @settings(max_examples=150, deadline=None)
-@given(plant=plants, gains=gains_st())
+@given(plant=plants, gains=manual_gains())
 def test_branches_are_continuous(plant, gains):
     """No branch steps more than 10 % of |s| + the locus scale between neighbouring gains."""
     lc = locus_of(plant, gains)
@@ -175,7 +158,7 @@ def test_branches_are_continuous(plant, gains):
         K_t=decade(1e-2, 1.0),
         K_b=decade(1e-2, 1.0),
     ),
-    gains=gains_st(),
+    gains=manual_gains(),
 )
 def test_motor_branches_are_continuous(motor, gains):
     """Full-motor loci (third and fourth order) are continuous too."""
@@ -187,7 +170,7 @@ def test_motor_branches_are_continuous(motor, gains):
 
 
 @settings(max_examples=80, deadline=None)
-@given(plant=plants, gains=gains_st())
+@given(plant=plants, gains=manual_gains())
 def test_gain_grid_and_end_rows(plant, gains):
     """Gains increase from 0 past 10, row 0 is the open-loop poles, row k=1 the design poles."""
     a = analyze(plant, gains)
@@ -202,7 +185,7 @@ def test_gain_grid_and_end_rows(plant, gains):
 
 
 @settings(max_examples=80, deadline=None)
-@given(plant=plants, gains=gains_st())
+@given(plant=plants, gains=manual_gains())
 def test_asymptotes_formula(plant, gains):
     """Centroid = (sum poles - sum zeros)/(n - m), angles (2q+1) pi/(n - m)."""
     lc = locus_of(plant, gains)

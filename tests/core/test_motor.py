@@ -9,15 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import decade
 
 from robolab import Motor, ParameterError, Plant, RobolabError
 
 CTMS = dict(J_m=3.2284e-6, J_l=0.0, r=1.0, B=3.5077e-6, R=4.0, L=2.75e-6, K_t=0.0274, K_b=0.0274)
-
-
-def decade(lo: float, hi: float):
-    """Floats spread evenly over decades between lo and hi."""
-    return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e)
 
 
 motors = st.builds(

@@ -12,20 +12,15 @@ import scipy.linalg
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
+from strategies import decade, manual_gains, plants
 
-from robolab import Gains, Motor, Plant, Spec, design
+from robolab import Gains, Motor, Spec, design
 from robolab.core.analysis import analyze
 from robolab.core.response import expm, loop_polys, plant_model
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def decade(lo: float, hi: float):
-    """Floats spread evenly over decades between lo and hi."""
-    return st.floats(math.log10(lo), math.log10(hi)).map(lambda e: 10.0**e)
-
-
-plants = st.builds(Plant, K_m=decade(1e-2, 1e3), T_m=decade(1e-3, 10.0))
 specs = st.builds(Spec, overshoot=st.floats(0.005, 0.4), settling_time=decade(1e-2, 10.0))
 motors = st.builds(
     Motor,
@@ -38,16 +33,6 @@ motors = st.builds(
     K_t=decade(1e-2, 1.0),
     K_b=decade(1e-2, 1.0),
 )
-
-
-@st.composite
-def manual_gains(draw):
-    """P, PD or PID gains over decades (stable or not)."""
-    kind = draw(st.sampled_from(["P", "PD", "PID"]))
-    kp = draw(decade(1e-2, 1e3))
-    kd = draw(decade(1e-3, 10.0)) if kind != "P" else 0.0
-    ki = draw(decade(1e-2, 1e3)) if kind == "PID" else 0.0
-    return Gains(kp, kd, ki, controller=kind)
 
 
 @st.composite
