@@ -4,6 +4,7 @@ and motors (hypothesis)."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import control
 import numpy as np
@@ -265,6 +266,13 @@ def test_expm_equals_scipy(entries, scale):
         ref = scipy.linalg.expm(a)
     assume(np.isfinite(ref).all() and np.abs(ref).max() < 1e200)
     assert np.abs(expm(a) - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
+def test_expm_of_a_huge_matrix_scales_before_forming_powers():
+    """exp(-1e60 I) is 0, without warnings, though (1e60)^6 overflows unscaled."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.array_equal(expm(-1e60 * np.eye(3)), np.zeros((3, 3)))
 
 
 def test_expm_does_not_over_scale_a_nilpotent_matrix():

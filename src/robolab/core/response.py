@@ -358,6 +358,20 @@ class _Ell:
         return max(math.ceil((log2_alpha + 53.0) / (2 * m)), 0)
 
 
+def _even_powers(a: np.ndarray, k: int) -> list[np.ndarray]:
+    """[I, A^2, A^4, ..., A^(2k)] for k in 3..6, each from two lower powers."""
+    a2 = a @ a
+    a4 = a2 @ a2
+    pw = [np.eye(a.shape[0]), a2, a4, a2 @ a4]
+    if k >= 4:
+        pw.append(a4 @ a4)
+    if k >= 5:
+        pw.append(a4 @ pw[3])
+    if k >= 6:
+        pw.append(pw[3] @ pw[3])
+    return pw
+
+
 def expm(a: np.ndarray) -> np.ndarray:
     """Matrix exponential by scaling and squaring of a Pade approximant.
 
@@ -370,13 +384,18 @@ def expm(a: np.ndarray) -> np.ndarray:
     after other work, against tens of us here (see the bench notes). Checked against scipy
     in the tests.
     """
-    n = a.shape[0]
     if not np.isfinite(a).all():
         return np.full_like(a, np.nan)
-    a2 = a @ a
-    a4 = a2 @ a2
-    a6 = a2 @ a4
-    pw = [np.eye(n), a2, a4, a6]
+    # the unscaled powers only choose m and s; if they overflow, they are formed again from
+    # the scaled matrix below, so overflow here is expected and quiet
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _expm(a)
+
+
+def _expm(a: np.ndarray) -> np.ndarray:
+    n = a.shape[0]
+    pw = _even_powers(a, 3)
+    a4, a6 = pw[2], pw[3]
     d4 = _norm1(a4) ** 0.25
     d6 = _norm1(a6) ** (1.0 / 6.0)
     eta1 = max(d4, d6)
@@ -389,16 +408,18 @@ def expm(a: np.ndarray) -> np.ndarray:
         m = 5
     else:
         a8 = a4 @ a4
+        pw.append(a8)
         d8 = _norm1(a8) ** 0.125
         eta3 = max(d6, d8)
         if eta3 <= _THETA[7] and ell(7) == 0:
             m = 7
         elif eta3 <= _THETA[9] and ell(9) == 0:
             m = 9
-            pw.append(a8)
         else:
             m = 13
-            d10 = _norm1(a4 @ a6) ** 0.1
+            a10 = a4 @ a6
+            pw += [a10, a6 @ a6]
+            d10 = _norm1(a10) ** 0.1
             eta5 = min(eta3, max(d8, d10))
             if not math.isfinite(eta5):  # the powers overflowed: scale by the 1-norm
                 eta5 = _norm1(a)
@@ -407,20 +428,19 @@ def expm(a: np.ndarray) -> np.ndarray:
             s += ell(13, s)
             if s:
                 a = a * (0.5**s)
-                pw = [pw[0]] + [p * (0.25 ** (k * s)) for k, p in enumerate(pw[1:], 1)]
-            a8 = pw[2] @ pw[2]
-            pw += [a8, pw[2] @ pw[3], pw[3] @ pw[3]]
+                if all(np.isfinite(p).all() for p in pw):
+                    pw = [pw[0]] + [p * (0.25 ** (k * s)) for k, p in enumerate(pw[1:], 1)]
+                else:  # an unscaled power overflowed: form them again from the scaled A
+                    pw = _even_powers(a, 6)
     k = m // 2 + 1
     stack = np.stack(pw[:k]).reshape(k, n * n)
     u = a @ (_PADE_ODD[m] @ stack).reshape(n, n)
     v = (_PADE_EVEN[m] @ stack).reshape(n, n)
     r = np.linalg.solve(v - u, v + u)
-    if s:
-        # exp(A) itself may overflow (an unstable mode over a long step): the result is then
-        # inf/NaN, which every caller checks, so the squarings run without numpy warnings
-        with np.errstate(over="ignore", invalid="ignore"):
-            for _ in range(s):
-                r = r @ r
+    # exp(A) itself may overflow (an unstable mode over a long step): the result is then
+    # inf/NaN, which every caller checks (the squarings run under expm's errstate)
+    for _ in range(s):
+        r = r @ r
     return r
 
 
