@@ -89,13 +89,13 @@ def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
     Each call is a separate context (its own cookies and storage), i.e. another student.
     """
     from robolab.app.panels import STATUS_ID
+    from robolab.tools.browser import new_page
 
     contexts: list[Any] = []
 
     def open_page(timeout_ms: float = 180_000, requests: list[str] | None = None) -> Any:
-        ctx = chromium.new_context(viewport=VIEWPORT)
-        contexts.append(ctx)
-        page = ctx.new_page()
+        page = new_page(chromium, (VIEWPORT["width"], VIEWPORT["height"]), hide_toast=False)
+        contexts.append(page.context)
         if requests is not None:
             page.on("request", lambda req: requests.append(req.url))
         page.goto(studio.url)
