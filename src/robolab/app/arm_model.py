@@ -285,8 +285,6 @@ class ArmPlan:
     """Playback speed: simulated seconds per wall-clock second [-]."""
     start: np.ndarray
     """Where Reset puts the arm: the home configuration [rad or m]."""
-    drive_key: tuple[Any, ...] = field(default=(), compare=False)
-    """Identity of the drives (a change needs a new simulator)."""
 
     @property
     def goal_pose(self) -> Any:
@@ -462,8 +460,6 @@ class ArmFrame:
     """Label of each error series (joint names or task axes with units)."""
     desired_path: np.ndarray | None = None
     """Planned end-effector path from home [m], shape (n, 3)."""
-    actual_path: np.ndarray | None = None
-    """End-effector path of the preview run [m], shape (n, 3)."""
     names: dict[str, Any] = field(default_factory=dict)
     """Values for lesson checks (:data:`ARM_NAMES`)."""
     failure: str = ""
@@ -754,9 +750,8 @@ def compute_arm(inputs: Mapping[str, Any], robot: Robot, *, preview: bool = True
     Never raises a :class:`~robolab.errors.RobolabError`: each one becomes a message in
     ``ArmFrame.errors`` ("arm" for controller and drive inputs, "target" for targets and the
     path) and no plan is made. ``preview=False`` skips the preview simulation (readouts and
-    the plan only).
+    the plan only); :func:`preview_arm` adds it to such a frame later.
     """
-    from ..arm import simulate
 
     errors: dict[str, str] = {}
     values = {**arm_defaults(robot), **{k: v for k, v in inputs.items() if v is not None}}
@@ -835,7 +830,6 @@ def compute_arm(inputs: Mapping[str, Any], robot: Robot, *, preview: bool = True
         move_time=move_time,
         speed=speed,
         start=robot.home.copy(),
-        drive_key=(names["gear_ratio"], bool(values.get("saturate", True))),
     )
     try:
         law = ctrl.make(robot, drives, 1e-3, plan.start.copy())
@@ -848,30 +842,46 @@ def compute_arm(inputs: Mapping[str, Any], robot: Robot, *, preview: bool = True
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         msg = f"cannot design this controller ({type(exc).__name__}: {exc})"
         return ArmFrame(errors={"arm": msg}, names=names)
-    if not preview:
-        return ArmFrame(plan=plan, controller_md=controller_md, inertia_md=inertia_md, names=names)
+    frame = ArmFrame(
+        plan=plan,
+        controller_md=controller_md,
+        inertia_md=inertia_md,
+        warnings=tuple(warnings),
+        names=names,
+    )
+    return preview_arm(frame) if preview else frame
+
+
+def preview_arm(frame: ArmFrame) -> ArmFrame:
+    """The preview stage of :func:`compute_arm` on a frame it made with ``preview=False``
+    (its plan, readouts and warnings): simulate the plan's move once and add the results.
+    A frame without a plan comes back as it is."""
+    from ..arm import simulate
+
+    plan = frame.plan
+    if plan is None:
+        return frame
+    names = dict(frame.names)
     try:
         ref = build_reference(plan, plan.start, 0.0)
-        duration = (0.0 if path == "step" else move_time) + SETTLE_TIME
-        traj = simulate(robot, ctrl, ref, duration, drives=drives, theta0=plan.start)
+        duration = (0.0 if plan.path == "step" else plan.move_time) + SETTLE_TIME
+        traj = simulate(
+            plan.robot, plan.controller, ref, duration, drives=plan.drives, theta0=plan.start
+        )
     except RobolabError as exc:
         return ArmFrame(errors={"target": str(exc)}, names=names)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         msg = f"cannot simulate this move ({type(exc).__name__}: {exc})"
         return ArmFrame(errors={"target": msg}, names=names)
-    return _preview_frame(plan, traj, names, warnings, controller_md, inertia_md)
+    return _preview_frame(frame, ref, traj, names)
 
 
-def _preview_frame(
-    plan: ArmPlan,
-    traj: Trajectory,
-    names: dict[str, Any],
-    warnings: list[str],
-    controller_md: str,
-    inertia_md: str,
-) -> ArmFrame:
+def _preview_frame(frame: ArmFrame, ref: Any, traj: Trajectory, names: dict[str, Any]) -> ArmFrame:
     from ..arm import ee_path
 
+    plan = frame.plan
+    assert plan is not None
+    warnings = frame.warnings
     robot = plan.robot
     n = len(traj)
     idx = _downsample(n, PREVIEW_POINTS)
@@ -902,6 +912,7 @@ def _preview_frame(
     all_warn = [*warnings, *(x for x in traj.warnings if x not in warnings)]
     names["n_warnings"] = len(all_warn)
     names["ok"] = traj.failure is None
+    result_md = _result_md(plan, traj, names, all_warn)  # NaN readouts show as "nan"
     for k in ("max_error", "final_error", "rms_error", "max_ee_error", "final_ee_error"):
         if not math.isfinite(names[k]):
             names[k] = None
@@ -911,25 +922,16 @@ def _preview_frame(
     labels = error_labels(plan.kind, traj.error_labels)
     if idx.size > 2:
         plot = chart_columns(traj.t[idx], E[idx])
-    desired = ee_path(
-        robot, build_reference(plan, plan.start, 0.0), np.linspace(0, plan.move_time, 60)
-    )
-    fmt_names = {
-        k: (v if v is not None else math.nan)
-        for k, v in names.items()
-        if k in ("max_error", "final_error", "max_ee_error", "final_ee_error", "min_manipulability")
-    }
-    result_md = _result_md(plan, traj, {**names, **fmt_names}, all_warn)
+    desired = ee_path(robot, ref, np.linspace(0, plan.move_time, 60))
     return ArmFrame(
         plan=plan,
-        controller_md=controller_md,
-        inertia_md=inertia_md,
+        controller_md=frame.controller_md,
+        inertia_md=frame.inertia_md,
         result_md=result_md,
         warnings=tuple(all_warn),
         plot=plot,
         labels=labels,
         desired_path=desired,
-        actual_path=fk[ok_rows] if n else None,
         names=names,
         failure=str(traj.failure) if traj.failure is not None else "",
     )

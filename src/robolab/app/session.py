@@ -791,7 +791,7 @@ class Session:
             runner = self.runner
             if quick.plan is not None and runner is not None and self.robot_model is robot:
                 runner.submit(quick.plan)
-            armf = arm_model.compute_arm(snap, robot) if quick.plan is not None else quick
+            armf = arm_model.preview_arm(quick)
             self._arm_cache = (akey, armf)
         return replace(single, arm=armf)
 
