@@ -295,3 +295,20 @@ def test_never_crashes(system, kind, kp, kd, ki, full):
     assert np.isfinite(a.locus.roots).all()
     if a.stable:
         assert math.isfinite(a.metrics.final_value) and math.isfinite(a.metrics.overshoot)
+
+
+@pytest.mark.parametrize(
+    ("plant", "gains"),
+    [
+        (Plant(K_m=1.0, T_m=1e-100), Gains(1.0)),  # |p|^4 overflowed in the Hermite bound
+        (Plant(K_m=1.0, T_m=1e-80), Gains(1.0, 1.0, controller="PD")),
+        (Plant(K_m=3753.0, T_m=1e-4), Gains(5e-324)),  # a residue's denominator underflowed
+    ],
+)
+def test_extreme_but_valid_loops_do_not_raise_python_errors(plant, gains):
+    """Loops at the edge of float range analyse (or raise RobolabError), never OverflowError."""
+    try:
+        a = analyze(plant, gains)
+    except robolab.RobolabError:
+        return
+    assert np.isfinite(a.y).all() and np.isfinite(a.voltage.e).all()

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 from strategies import decade, manual_gains, plants
 
-from robolab import Gains, Motor, Spec, design
+from robolab import DesignError, Gains, Motor, Spec, design
 from robolab.core.analysis import analyze
 from robolab.core.response import expm, loop_polys, plant_model
 
@@ -43,7 +43,10 @@ def designed(draw, system_st):
     spec = draw(specs)
     controller = draw(st.sampled_from(["P", "PD", "PID"]))
     extra = {"extra_pole": spec.sigma * draw(st.floats(1.0, 10.0))} if controller == "PID" else {}
-    g = design(system, spec, controller, **extra)
+    try:
+        g = design(system, spec, controller, **extra)
+    except DesignError:  # gains beyond the 1e12 limit: not a loop to compare
+        assume(False)
     assume(g.feasible)
     return system, g
 

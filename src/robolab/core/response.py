@@ -538,6 +538,8 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
                 if abs(d) <= sep * (ap + abs(q)):
                     return None
                 prod *= d
+        if prod == 0 or not cmath.isfinite(prod):  # under- or overflow: use ZOH instead
+            return None
         if pairs_ok and p.imag < 0.0:
             continue
         kept.append(p)
@@ -611,7 +613,11 @@ def hermite_is_exact(modes: Modes, k: int, t_end: float, n: int, rel: float = 1e
     for p, c in zip(modes.poles.tolist(), modes.coeffs[k].tolist(), strict=True):
         a = abs(c)
         total += a
-        bound += a * abs(p) ** 4 * (math.exp(p.real * t_end) if p.real > 0.0 else 1.0)
+        # float products, not ** and exp of a huge argument: they raise OverflowError, while
+        # an inf bound just says "not exact"
+        ap2 = abs(p) * abs(p)
+        grow = math.exp(min(p.real * t_end, 709.0)) if p.real > 0.0 else 1.0
+        bound += a * ap2 * ap2 * grow
     return h4 * bound <= rel * max(abs(modes.finals[k]), total)
 
 
