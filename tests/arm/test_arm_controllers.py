@@ -337,3 +337,18 @@ def test_infeasible_design_is_reported(panda):
         )
     assert str(exc.value).startswith("joint 'panda_joint1': K_D = ")
     assert str(exc.value).endswith("relax the spec or use P control")
+
+
+@pytest.mark.parametrize("inverse", ["pinv", "dls", "sr"])
+def test_manipulability_readout_of_a_task_taller_than_the_arm(inverse: str) -> None:
+    """Three task rows on a 2-joint arm: the readout is sqrt(det(J^T J)), not det(J J^T) = 0."""
+    robot = arm.load_robot("planar_2r")
+    theta = robot.home + np.array([0.3, 0.8])
+    axes = ("x", "z", "ry")
+    ctrl = arm.Cartesian(axes=axes, inverse=inverse)
+    hold = arm.CartesianHold(arm.ee_pose(robot, theta))
+    traj = arm.simulate(robot, ctrl, hold, 0.01, theta0=theta)
+    expected = arm.manipulability(arm.jacobian(robot, theta)[arm.task_indices(axes)])
+    assert expected > 0.1
+    assert traj.manipulability[0] == pytest.approx(expected, rel=1e-9)
+    assert not any("singular" in w for w in traj.warnings)

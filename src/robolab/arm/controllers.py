@@ -258,6 +258,7 @@ class _CartesianLaw(Law):
         self._de6 = np.zeros(6)
         self._I = np.eye(robot.nv)
         self._diag = np.diag_indices(rows.size)
+        self._tall = rows.size > robot.nv  # more task rows than joints: det(J J^T) is 0
         self.errors: list[np.ndarray] = []
         self.manip: list[float] = []
         self.first_warning: tuple[float, float] | None = None
@@ -297,9 +298,12 @@ class _CartesianLaw(Law):
         b = self._ad[i][rows] + self._Kd * de6[rows] + self._Kp * e - jdv[rows]  # 176.53
         JJt = J @ J.T
         # manipulability sqrt(det(J J^T)) (the per-step readout; robolab.arm.manipulability
-        # uses the singular values, which stay accurate right at a singularity)
+        # uses the singular values, which stay accurate right at a singularity). For a task
+        # with more rows than joints det(J J^T) is 0: the readout is then sqrt(det(J^T J)),
+        # the product of the singular values too, while the SR inverse keeps w = 0 (full
+        # damping: J^T (J J^T)^-1 does not exist for such a J)
         w = math.sqrt(max(np.linalg.det(JJt), 0.0))
-        self.manip.append(w)
+        self.manip.append(math.sqrt(max(np.linalg.det(J.T @ J), 0.0)) if self._tall else w)
         inv = self._inverse
         Jsharp = None
         if inv == "inverse":
