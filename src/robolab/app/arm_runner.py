@@ -33,6 +33,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..errors import RobolabError
 from .arm_model import ArmPlan, build_reference, chart_columns, error_labels
 
 __all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
@@ -69,8 +70,6 @@ class Tick:
     """Joint coordinates [rad or m]."""
     error: np.ndarray
     """Latest tracking error (joint [rad] or Cartesian [m, rad])."""
-    ee: np.ndarray
-    """End-effector position [m]."""
     manipulability: float
     """Manipulability of the task Jacobian at theta."""
     near_singular: bool
@@ -344,6 +343,13 @@ class ArmRunner:
                     self._t_shown = self._t_base + self._sim.t
                 self._cond.notify_all()
 
+    def _stop(self, failure: str) -> None:
+        """Stop the animation and show ``failure`` (called on the runner's thread)."""
+        with self._cond:
+            self._failure = failure
+            self._playing = False
+        self._state_changed()
+
     def _new_sim(self, plan: ArmPlan, theta: np.ndarray, v: np.ndarray | None) -> None:
         from ..arm import Simulator
 
@@ -376,9 +382,15 @@ class ArmRunner:
                 if _same_motion(old, plan):
                     pass  # only the playback speed changed
                 else:
-                    st = self._sim.state
-                    self._t_base += self._sim.t
-                    self._new_sim(plan, st.q, st.qd)
+                    st, t_old = self._sim.state, self._sim.t
+                    try:
+                        self._new_sim(plan, st.q, st.qd)
+                    except RobolabError as exc:
+                        # the law is designed again at the current configuration (independent
+                        # joint gains from D_ii(theta)); if that fails, say so and stop
+                        self._stop(f"cannot continue from this configuration: {exc}")
+                    else:
+                        self._t_base += t_old
         if reset and self._plan is not None:
             self._t_base = 0.0
             self._new_sim(self._plan, self._plan.start.copy(), None)
@@ -409,10 +421,7 @@ class ArmRunner:
                 chart_changed = True
                 if chunk.failure is not None:
                     failure = str(chunk.failure)
-                    with self._cond:
-                        self._failure = failure
-                        self._playing = False
-                    self._state_changed()
+                    self._stop(failure)
         st = sim.state
         thr = plan_now.robot.info.singularity_warning
         self._ticks_since_inertia += 1
@@ -442,12 +451,11 @@ class ArmRunner:
         still = not self.playing
         send_chart = still or (chart_changed and self._tick_no % CHART_EVERY == 0)
         send_trail = still or (chart_changed and self._tick_no % TRAIL_EVERY_TICKS == 0)
-        chart = self._chart() if send_chart and not self._fresh_now() else None
+        chart = self._chart() if send_chart and not self.fresh else None
         tick = Tick(
             t=self._t_base + sim.t,
             theta=st.q,
             error=st.error,
-            ee=st.ee_position,
             manipulability=w,
             near_singular=w < thr,
             playing=self.playing,
@@ -460,10 +468,6 @@ class ArmRunner:
             effective_inertia=inertia,
         )
         return tick, new_carry
-
-    def _fresh_now(self) -> bool:
-        with self._cond:
-            return self._fresh
 
     def _record(self, chunk: Any) -> None:
         n = len(chunk)

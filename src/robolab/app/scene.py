@@ -214,8 +214,6 @@ class RobotView:
             # One full update places the fixed joints; later frames only move the others.
             self._urdf.update_cfg(robot.display_cfg(self._theta))
         self._poser = _JointPoser(self._urdf, robot.urdf)
-        self.poses = 0
-        """Configurations pushed so far (frames of the animation)."""
         self._target_line = target.scene.add_line_segments(
             "/setpoint",
             np.zeros((1, 2, 3)),
@@ -239,14 +237,13 @@ class RobotView:
         if theta.shape != (self.robot.nv,) or not np.all(np.isfinite(theta)):
             return
         cfg = self.robot.display_cfg(theta)
-        with self._lock:  # the player or runner thread and the worker both move the robot
-            with self._target.atomic():
-                if self._poser.ok:
-                    self._poser.pose(cfg)
-                else:
-                    with _URDF_LOCK:
-                        self._urdf.update_cfg(cfg)
-            self.poses += 1
+        # the player or runner thread and the worker both move the robot
+        with self._lock, self._target.atomic():
+            if self._poser.ok:
+                self._poser.pose(cfg)
+            else:
+                with _URDF_LOCK:
+                    self._urdf.update_cfg(cfg)
 
     def frame_poses(self) -> np.ndarray:
         """(wxyz, position) of every URDF joint frame as shown, shape (n, 7) (for tests)."""
