@@ -283,3 +283,20 @@ def test_handlers_survive_any_value(session: Session) -> None:
     assert session.wait_settled(60)
     assert session.internal_errors == []
     assert not any(m.visible for m in session.panels.messages.values())
+
+
+def test_every_studio_input_is_settable_by_lessons() -> None:
+    """Session.apply and lesson set blocks accept the same keys: every panel input."""
+    from robolab.app import session as S
+    from robolab.app.arm_model import ARM_INPUTS
+    from robolab.lessons import SETTABLE
+
+    inputs = set(S._LOG_FIELDS + S._PLAIN_INPUTS + ARM_INPUTS) | {"preset", "robot"}
+    assert inputs == set(SETTABLE)
+
+
+def test_apply_sets_anti_windup(session: Session) -> None:
+    """anti_windup (Voltage panel) is a settable input like saturation."""
+    session.apply({"saturation": True, "anti_windup": True})
+    assert session.wait_settled(60)
+    assert session.values()["anti_windup"] is True

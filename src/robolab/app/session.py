@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ParameterError, RobolabError
-from ..lessons import Lesson
+from ..lessons import SETTABLE, Lesson
 from . import arm_model, model
 from .arm_model import (
     ARM_INPUTS,
@@ -588,8 +588,7 @@ class Session:
         """
         if self._closed:
             return
-        allowed = set(_LOG_FIELDS + _PLAIN_INPUTS + ARM_INPUTS) | {"preset", "robot"}
-        unknown = [k for k in settings if k not in allowed]
+        unknown = [k for k in settings if k not in SETTABLE]
         if unknown:
             raise ParameterError(f"unknown studio input(s): {', '.join(map(repr, unknown))}")
         if "robot" in settings:

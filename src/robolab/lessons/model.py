@@ -24,6 +24,7 @@ SETTABLE: Mapping[str, type | tuple[type, ...]] = MappingProxyType(
         "p_match": str,
         "full": bool,
         "saturation": bool,
+        "anti_windup": bool,
         "overshoot_pct": (int, float),
         "settling_time": (int, float),
         "d_ratio": (int, float),
