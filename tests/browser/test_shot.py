@@ -322,6 +322,15 @@ def test_take_shot_opens_a_lesson_step_as_a_student_reaches_it(
 
 
 @pytest.mark.browser
+def test_take_shot_reports_the_arm_panels_messages(chromium: Any, tmp_path: Path) -> None:
+    """A bad arm input is saved as shown, and its arm-panel message is in ShotResult.errors."""
+    out = tmp_path / "arm.png"
+    result = shot.take_shot(out, robot="planar_2r", values={"gear_ratio": "0.5"}, browser=chromium)
+    assert out.is_file()
+    assert result.errors == {"arm": "gear ratio N must be a finite number in [1, 100000] (got 0.5)"}
+
+
+@pytest.mark.browser
 def test_take_shot_refuses_an_unknown_robot(chromium: Any, tmp_path: Path) -> None:
     """An unknown --robot is a RobotError naming the catalogue, before any page opens."""
     with pytest.raises(RobotError) as exc:

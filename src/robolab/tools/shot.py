@@ -317,7 +317,9 @@ def take_shot(
                 if not session.wait_settled(timeout_s):
                     raise TimeoutError(f"the studio did not compute within {timeout_s:g} s")
                 frame = session.last_frame
-                errors = dict(frame.errors) if frame is not None else {}
+                errors: dict[str, str] = {}
+                if frame is not None:  # the single-joint panels' messages, then the arm's
+                    errors = {**frame.errors, **(frame.arm.errors if frame.arm else {})}
                 if session.robot is None:
                     note = str(session.panels.anim_note.content).lstrip("⚠ ")
                     raise RobolabError(f"the robot could not be drawn: {note or 'unknown'}")
