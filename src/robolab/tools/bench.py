@@ -30,7 +30,6 @@ arm: ``robolab.tools.bench_arm.run(repeats)`` (another module), imported lazily.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import statistics
 import time
@@ -203,12 +202,9 @@ def _analysis(repeats: int) -> bool:
 
 
 def _arm(repeats: int) -> bool:
-    try:
-        mod = importlib.import_module("robolab.tools.bench_arm")
-    except ImportError as exc:
-        print(f"arm benchmark missing (robolab.tools.bench_arm: {exc}); skipped")
-        return True
-    return int(mod.run(repeats)) == 0
+    from . import bench_arm
+
+    return int(bench_arm.run(repeats)) == 0
 
 
 def run(args: argparse.Namespace) -> int:

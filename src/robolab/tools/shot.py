@@ -119,19 +119,15 @@ def parse_sets(items: Sequence[str], names: Sequence[str] | None = None) -> dict
 
 
 def _arm_inputs() -> tuple[str, ...]:
-    try:
-        from ..app.arm_model import ARM_INPUTS
-    except ImportError:  # a studio without the multi-joint panels
-        return ()
+    from ..app.arm_model import ARM_INPUTS
+
     return tuple(ARM_INPUTS)
 
 
 def _arm_label(name: str, raw: str) -> str:
     """The dropdown label of an arm choice given by key or label (KeyError if none)."""
-    try:
-        from ..app.arm_model import label_of
-    except ImportError as exc:
-        raise KeyError(raw) from exc
+    from ..app.arm_model import label_of
+
     return str(label_of(name, raw))
 
 
@@ -166,16 +162,10 @@ def typed_values(session: Any, values: Mapping[str, str]) -> dict[str, Any]:
     from ..app.model import GAIN_MODES
     from ..app.presets import preset_by_name
 
-    # The single-joint panels, then the multi-joint ones (only for robots with 2+ joints).
-    groups = [session.panels]
+    # The session's panels hold the multi-joint widgets too (for robots with 2+ joints).
+    fields: dict[str, Any] = session.panels.fields
+    inputs: dict[str, Any] = session.panels.inputs
     arm = getattr(session, "arm_panels", None)
-    if arm is not None:
-        groups.append(arm)
-    fields: dict[str, Any] = {}
-    inputs: dict[str, Any] = {}
-    for g in groups:
-        fields.update(g.fields)
-        inputs.update(g.inputs)
     mode = str(session.values().get("gain_mode", GAIN_MODES[0]))
     out: dict[str, Any] = {}
     for name, raw in _ordered(values):
