@@ -34,6 +34,7 @@ import numpy as np
 from ..core.specs import Spec
 from ..errors import ParameterError, RobolabError, check_number
 from ..lessons.context import ARM_NAMES
+from .plots import thin_indices
 
 if TYPE_CHECKING:
     from ..arm import Drive, Robot, Trajectory
@@ -676,13 +677,6 @@ def _controller_md(plan: ArmPlan, law: Any, info: dict[str, Any], spec: Spec) ->
     return "\n".join(lines)
 
 
-def _downsample(n: int, m: int) -> np.ndarray:
-    if n <= m:
-        return np.arange(n)
-    idx = np.unique(np.linspace(0, n - 1, m).round().astype(int))
-    return idx
-
-
 CHART_SCALE = 1000.0
 """The tracking-error chart shows mrad and mm (errors of a good controller are far below 1 rad
 or 1 m, and uPlot's axis prints two decimals)."""
@@ -884,7 +878,7 @@ def _preview_frame(frame: ArmFrame, ref: Any, traj: Trajectory, names: dict[str,
     warnings = frame.warnings
     robot = plan.robot
     n = len(traj)
-    idx = _downsample(n, PREVIEW_POINTS)
+    idx = thin_indices(n, PREVIEW_POINTS)
     E = np.asarray(traj.errors, dtype=float)
     if n == 0:
         E = np.zeros((0, len(traj.error_labels)))

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import viser
 import viser.uplot as vu
 
@@ -33,7 +32,7 @@ from .arm_model import (
     target_range,
     target_unit,
 )
-from .panels import Echo, LogField
+from .panels import Echo, LogField, empty_plot
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -67,11 +66,6 @@ def chart_series(labels: tuple[str, ...]) -> tuple[vu.Series, ...]:
     for i, lab in enumerate(labels):
         out.append(vu.Series(label=lab, stroke=_COLOURS[i % len(_COLOURS)], width=1.5))
     return tuple(out)
-
-
-def placeholder(labels: tuple[str, ...]) -> tuple[np.ndarray, ...]:
-    """Chart data before the first preview: two samples, no NaN."""
-    return (np.array([0.0, 1.0]), *(np.zeros(2) for _ in labels))
 
 
 @dataclass
@@ -274,7 +268,7 @@ def build_arm_panels(
         live = keep(gui.add_markdown(""))
         chart = keep(
             gui.add_uplot(
-                placeholder(labels),
+                empty_plot(chart_series(labels)),
                 chart_series(labels),
                 title=CHART_TITLE,
                 scales=plots.SCALES,

@@ -265,8 +265,9 @@ class Panels:
     """Note above the single-joint controller widgets (multi-joint robots only)."""
 
 
-def _empty_plot(series: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
-    # Placeholder until the first frame: two samples, no NaN (an auto range needs numbers).
+def empty_plot(series: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
+    """Placeholder data until the first frame: two samples, no NaN (an auto range needs
+    numbers)."""
     return tuple(np.array([0.0, 1.0]) if i == 0 else np.zeros(2) for i in range(len(series)))
 
 
@@ -425,7 +426,7 @@ def build_panels(
             aspect=0.78,
         )
         step = gui.add_uplot(
-            _empty_plot(plots.STEP_SERIES),
+            empty_plot(plots.STEP_SERIES),
             plots.STEP_SERIES,
             title="Step response",
             scales=plots.SCALES,
@@ -434,14 +435,14 @@ def build_panels(
         )
     with panel.add_tab("Voltage & load", viser.Icon.BOLT):
         voltage = gui.add_uplot(
-            _empty_plot(plots.VOLTAGE_SERIES),
+            empty_plot(plots.VOLTAGE_SERIES),
             plots.VOLTAGE_SERIES,
             title="Motor command e_m(t) (176.11)",
             scales=plots.SCALES,
             aspect=1.5,
         )
         disturbance = gui.add_uplot(
-            _empty_plot(plots.DISTURBANCE_SERIES),
+            empty_plot(plots.DISTURBANCE_SERIES),
             plots.DISTURBANCE_SERIES,
             title="Step load torque of 1 N m at the motor shaft",
             scales=plots.SCALES,

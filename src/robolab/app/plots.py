@@ -179,7 +179,8 @@ def locus_view(
     return x_range, (-y_abs, y_abs), hidden
 
 
-def _thin(n: int, m: int) -> np.ndarray:
+def thin_indices(n: int, m: int) -> np.ndarray:
+    """At most about ``m`` evenly spread indices of ``n`` samples, first and last included."""
     if n <= m:
         return np.arange(n)
     return np.unique(np.linspace(0, n - 1, m).round().astype(int))
@@ -243,7 +244,7 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                 )
             )
     roots = np.asarray(analysis.locus.roots)
-    idx = _thin(roots.shape[0], MAX_LOCUS_POINTS)
+    idx = thin_indices(roots.shape[0], MAX_LOCUS_POINTS)
     # Clip far-away samples (they would stretch plotly's autorange on zoom-out and cost JSON).
     bx0, bx1 = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0)
     by = 3 * y1
@@ -368,7 +369,7 @@ DISTURBANCE_SERIES: tuple[vu.Series, ...] = (
 
 def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     """Indices of at most MAX_PLOT_POINTS samples, always keeping ``keep`` (peak etc.)."""
-    idx = _thin(t.size, MAX_PLOT_POINTS)
+    idx = thin_indices(t.size, MAX_PLOT_POINTS)
     extra = [i for i in keep if 0 <= i < t.size]
     return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
 
