@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..core.design import CONTROLLERS
 from ..core.specs import Spec
 from ..errors import ParameterError, RobolabError, check_number
 from ..lessons.context import ARM_NAMES
@@ -586,9 +587,10 @@ def _controller(inputs: Mapping[str, Any], kind: str, spec: Spec) -> tuple[Any, 
     info: dict[str, Any] = {}
     if kind == "independent_joint":
         structure = str(inputs.get("ij_structure", "PD")).strip().upper()
-        if structure not in ("P", "PD", "PID"):
+        if structure not in CONTROLLERS:
             raise ParameterError(
-                f"independent-joint structure must be one of P, PD, PID (got {structure!r})",
+                f"independent-joint structure must be one of {', '.join(CONTROLLERS)} "
+                f"(got {structure!r})",
                 "ij_structure",
             )
         info["structure"] = structure

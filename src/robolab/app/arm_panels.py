@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import viser
 import viser.uplot as vu
 
+from ..core.design import CONTROLLERS
 from . import plots
 from .arm_model import (
     ARM_CONTROLLERS,
@@ -161,9 +162,9 @@ def build_arm_panels(
         )
         ij = gui.add_dropdown(
             "Joint loops",
-            ("P", "PD", "PID"),
+            CONTROLLERS,
             initial_value=str(values.get("ij_structure", "PD")).upper()
-            if str(values.get("ij_structure", "PD")).upper() in ("P", "PD", "PID")
+            if str(values.get("ij_structure", "PD")).upper() in CONTROLLERS
             else "PD",
             hint="Structure of every joint's loop, designed like the single joint of the "
             "Design tab with J_l = D_ii(θ) (176.18-176.48).",

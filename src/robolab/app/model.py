@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..core.analysis import Analysis, analyze
-from ..core.design import Gains, design
+from ..core.design import CONTROLLERS, Gains, design
 from ..core.motor import Motor
 from ..core.specs import Spec
 from ..errors import ParameterError, RobolabError, check_number
@@ -47,9 +47,6 @@ __all__ = [
 
 MOTOR_FIELDS = ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b")
 """Motor constants in panel order (names as in :class:`~robolab.Motor`)."""
-
-CONTROLLERS = ("P", "PD", "PID")
-"""Single-joint controller structures offered in the Controller panel."""
 
 GAIN_MODES = ("from specs", "manual")
 """How the gains are set: pole placement from the specs, or typed/slid by hand."""
