@@ -303,6 +303,8 @@ def test_never_crashes(system, kind, kp, kd, ki, full):
         (Plant(K_m=1.0, T_m=1e-100), Gains(1.0)),  # |p|^4 overflowed in the Hermite bound
         (Plant(K_m=1.0, T_m=1e-80), Gains(1.0, 1.0, controller="PD")),
         (Plant(K_m=3753.0, T_m=1e-4), Gains(5e-324)),  # a residue's denominator underflowed
+        (Plant(K_m=1.0, T_m=1e-80), Gains(1.0, 1.0, 1.0, controller="PID")),  # cubic P^3
+        (CTMS, Gains(1000.0, 1e-300, controller="PD")),  # the locus start gain delta^m
     ],
 )
 def test_extreme_but_valid_loops_do_not_raise_python_errors(plant, gains):

@@ -16,6 +16,7 @@ between neighbouring gains by scoring all d! permutations at once (:func:`match_
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 from dataclasses import dataclass
@@ -173,14 +174,14 @@ def _roots_small(p: Poly) -> list[complex]:
     a3 = a / 3.0
     big_p = b / 3.0 - a3 * a3
     big_q = 0.5 * c + a3 * (a3 * a3 - 0.5 * b)
-    disc = big_q * big_q + big_p**3
+    disc = big_q * big_q + big_p * big_p * big_p  # products: inf, not OverflowError
     if disc >= 0.0:
         w = -big_q - math.copysign(math.sqrt(disc), big_q)
         u = math.copysign(abs(w) ** (1.0 / 3.0), w)
         t = u - big_p / u if u != 0.0 else 0.0
     else:
         m = math.sqrt(-big_p)
-        theta = math.acos(max(-1.0, min(1.0, -big_q / m**3))) / 3.0
+        theta = math.acos(max(-1.0, min(1.0, -big_q / (m * m * m)))) / 3.0
         t0, t2 = 2.0 * m * math.cos(theta), 2.0 * m * math.cos(theta + _TWO_PI_3)
         t = t0 if abs(t0 - a3) >= abs(t2 - a3) else t2
     r = t - a3
@@ -194,7 +195,7 @@ def _roots_small(p: Poly) -> list[complex]:
             r = rn
         else:
             break
-    if abs(r) ** 3 > abs(c):
+    if abs(r) * abs(r) * abs(r) > abs(c):
         q0 = -c / r
         q1 = (q0 - b) / r
     else:
@@ -231,7 +232,8 @@ def roots(p) -> np.ndarray:
     """Roots of one real polynomial ``p`` (highest power first) as a complex array.
 
     Exact roots at 0 (trailing zero coefficients) come out exactly; degrees 1-3 use the
-    closed forms of :func:`poly_roots` in pure Python, higher degrees ``np.roots``.
+    closed forms of :func:`poly_roots` in pure Python, higher degrees the eigenvalues of the
+    companion matrix (as ``np.roots``).
     """
     return np.array(rootlist(ptrim(p)), dtype=complex)
 
@@ -787,7 +789,9 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
             d_m = abs(pval(deriv, p)) / fact
         n_p = abs(pval(num, p))
         if n_p > 0.0 and d_m > 0.0:
-            k_best = min(k_best, delta**m * d_m / n_p)
+            # a gain beyond float range (OverflowError) cannot be the smallest
+            with contextlib.suppress(OverflowError):
+                k_best = min(k_best, delta**m * d_m / n_p)
     return k_best
 
 
