@@ -30,24 +30,25 @@ from .locus import Asymptotes as Asymptotes
 from .locus import Locus as Locus
 from .locus import check_n_gains, pmul, ptrim, root_locus, roots
 from .motor import Motor, Plant
-from .response import Disturbance as Disturbance
-from .response import StepMetrics as StepMetrics
-from .response import Voltage as Voltage
 from .response import (
+    T_FINAL_MAX,
     choose_t_final,
     dc_gain,
+    grid_modes,
     hermite_is_exact,
     loop_model,
     loop_polys,
     modal_coefficients,
     modal_eval,
     modal_exact,
-    mode_amplitudes,
     peak_of,
     plant_model,
     simulate,
     step_metrics,
 )
+from .response import Disturbance as Disturbance
+from .response import StepMetrics as StepMetrics
+from .response import Voltage as Voltage
 
 __all__ = [
     "Analysis",
@@ -62,8 +63,6 @@ __all__ = [
 N_SAMPLES_RANGE = (10, 100_000)
 """Allowed number of time samples."""
 
-T_FINAL_MAX = 1e9
-"""Largest final time accepted [s]."""
 
 _NAN_METRICS = StepMetrics(
     final_value=math.nan,
@@ -227,12 +226,8 @@ def _analyze(
     if t_final is None:
         k_resp = 2 if stable else 1
         finals = [y_final if stable else 1.0, d_final][:k_resp]
-        if modes is not None:
-            amps = np.abs(modes.coeffs[[0, 2][:k_resp]]).tolist()
-            times, cap = choose_t_final(modes.poles, amps, finals, n)
-        else:
-            amps = mode_amplitudes(poles, char, [num, dnum][:k_resp])
-            times, cap = choose_t_final(poles, amps, finals, n)
+        grid_poles, amps = grid_modes(modes, poles, char, [0, 2][:k_resp], [num, dnum][:k_resp])
+        times, cap = choose_t_final(grid_poles, amps, finals, n)
         t_ref = min(times[0], T_FINAL_MAX)
         t_dist = min(times[1], T_FINAL_MAX) if stable else t_ref
         auto = True

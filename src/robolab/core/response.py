@@ -53,6 +53,7 @@ from .locus import Poly, padd, pmul, ptrim, pval
 from .motor import Motor, Plant
 
 __all__ = [
+    "T_FINAL_MAX",
     "Disturbance",
     "LoopModel",
     "Modes",
@@ -60,6 +61,7 @@ __all__ = [
     "StepMetrics",
     "Voltage",
     "choose_t_final",
+    "grid_modes",
     "hermite_is_exact",
     "loop_model",
     "modal_coefficients",
@@ -82,6 +84,9 @@ SAMPLES_PER_PERIOD = 12
 
 GROWTH_SHOWN = 1e3
 """An unstable response is shown until it has grown about this many times (plottable)."""
+
+T_FINAL_MAX = 1e9
+"""Largest final time of a response grid [s] (analyze() and the saturation simulation)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -650,6 +655,17 @@ def mode_amplitudes(poles, char: Poly, numerators: list[Poly]) -> list[list[floa
         else [0.0] * len(ps)
         for num in numerators
     ]
+
+
+def grid_modes(
+    modes: Modes | None, poles, char: Poly, rows: list[int], numerators: list[Poly]
+) -> tuple[np.ndarray, list[list[float]]]:
+    """(poles, |c_i| per response) for :func:`choose_t_final`: the exact residues of
+    ``modes`` (its ``rows``), or without them (ZOH path) :func:`mode_amplitudes` of
+    ``numerators`` (the same responses)."""
+    if modes is not None:
+        return modes.poles, np.abs(modes.coeffs[rows]).tolist()
+    return poles, mode_amplitudes(poles, char, numerators)
 
 
 def choose_t_final(

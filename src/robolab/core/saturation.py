@@ -44,11 +44,12 @@ from .locus import roots
 from .motor import Motor, Plant
 from .response import (
     SETTLING_BAND,
+    T_FINAL_MAX,
     choose_t_final,
     expm,
+    grid_modes,
     loop_polys,
     modal_coefficients,
-    mode_amplitudes,
     plant_model,
 )
 
@@ -60,8 +61,6 @@ V_MAX_LIMIT = 1e12
 STEP_LIMIT = 1e6
 """Largest step amplitude accepted [rad]."""
 
-T_FINAL_MAX = 1e9
-"""Largest final time [s] (as analyze())."""
 
 _DIVERGED = 1e9  # |theta| beyond this many step amplitudes (plus 1 rad) counts as divergence
 
@@ -171,10 +170,7 @@ def simulate_saturated(
             num, _, char, _ = loop_polys(model, gains)
             poles = roots(char)
             modes = modal_coefficients(poles, char, [num])
-            if modes is not None:
-                amps, grid_poles = np.abs(modes.coeffs).tolist(), modes.poles
-            else:
-                amps, grid_poles = mode_amplitudes(poles, char, [num]), poles
+            grid_poles, amps = grid_modes(modes, poles, char, [0], [num])
             (t_lin,), _ = choose_t_final(grid_poles, amps, [1.0], int(n_samples))
             km = system.K_m if isinstance(system, Plant) else system.plant().K_m
             t_final = min(t_lin + 1.5 * abs(step) / (km * v_max), T_FINAL_MAX)
