@@ -32,7 +32,7 @@ from ..core.design import CONTROLLERS, Gains, design
 from ..core.specs import Spec
 from ..errors import DesignError, ParameterError, check_number
 from .dynamics import Drive, ModelError, drives_for, motor_for_joint
-from .kinematics import INVERSES, TASK_AXES, manipulability, task_indices
+from .kinematics import INVERSES, TASK_AXES, manipulability, orientation_error, task_indices
 from .robots import Robot
 from .trajectory import CartesianSamples, JointSamples
 
@@ -284,11 +284,7 @@ class _CartesianLaw(Law):
         i = k + 1
         e6, de6 = self._e6, self._de6
         np.subtract(self._p[i], oMf.translation, out=e6[:3])  # e_p = p_d - p (errata)
-        # e_o = 1/2 (n x n_d + s x s_d + a x a_d) (section 176.6) = 1/2 vee(R_d R^T - R R_d^T)
-        S = self._R[i] @ oMf.rotation.T
-        e6[3] = 0.5 * (S[2, 1] - S[1, 2])
-        e6[4] = 0.5 * (S[0, 2] - S[2, 0])
-        e6[5] = 0.5 * (S[1, 0] - S[0, 1])
+        orientation_error(oMf.rotation, self._R[i], out=e6[3:])  # e_o (section 176.6)
         np.subtract(self._vd[i], xdot, out=de6)
         e = e6[rows]
         if self._printed:

@@ -109,17 +109,21 @@ def manipulability(J: np.ndarray) -> float:
     return float(np.prod(np.linalg.svd(J, compute_uv=False)))
 
 
-def orientation_error(R: np.ndarray, R_d: np.ndarray) -> np.ndarray:
+def orientation_error(R: np.ndarray, R_d: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """e_o = 1/2 (n x n_d + s x s_d + a x a_d) [rad] (section 176.6, errata: correct).
 
     ``R = [n s a]`` is the actual and ``R_d`` the desired rotation. For R_d = exp([d]x) R and
     small d, e_o ~ d (world axes); in general |e_o| = sin(angle) along the rotation axis.
+    ``out`` (3 floats) receives the result without allocating (the 1 kHz Cartesian law).
     """
-    R = np.asarray(R, dtype=float)
-    R_d = np.asarray(R_d, dtype=float)
     # sum_i r_i x d_i = vee(R_d R^T - R R_d^T), since a x b = vee(b a^T - a b^T)
-    S = R_d @ R.T
-    return 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
+    S = np.asarray(R_d, dtype=float) @ np.asarray(R, dtype=float).T
+    if out is None:
+        out = np.empty(3)
+    out[0] = 0.5 * (S[2, 1] - S[1, 2])
+    out[1] = 0.5 * (S[0, 2] - S[2, 0])
+    out[2] = 0.5 * (S[1, 0] - S[0, 1])
+    return out
 
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
