@@ -45,6 +45,7 @@ __all__ = [
     "ARM_DEFAULTS",
     "ARM_INPUTS",
     "ARM_NAMES",
+    "CHOICES",
     "CT_MODES",
     "INVERSE_CHOICES",
     "PATHS",
@@ -59,6 +60,7 @@ __all__ = [
     "compute_arm",
     "inverse_kinematics",
     "is_arm",
+    "is_gizmo_mode",
     "robot_by_name",
     "target_key",
     "target_unit",
@@ -102,7 +104,7 @@ PATHS: tuple[tuple[str, str], ...] = (
 )
 """Trajectory planners."""
 
-_CHOICES: dict[str, tuple[tuple[str, str], ...]] = {
+CHOICES: dict[str, tuple[tuple[str, str], ...]] = {
     "arm_controller": ARM_CONTROLLERS,
     "ct_mode": CT_MODES,
     "cart_inverse": INVERSE_CHOICES,
@@ -110,6 +112,7 @@ _CHOICES: dict[str, tuple[tuple[str, str], ...]] = {
     "target_mode": TARGET_MODES,
     "path": PATHS,
 }
+"""The arm dropdowns by input key, each a tuple of (key, label) choices."""
 
 MAX_JOINTS = 12
 """Joint-target inputs target_1 .. target_12 exist (robots with more joints hold the rest)."""
@@ -167,16 +170,24 @@ _DEG = math.pi / 180.0
 def canonical(key: str, value: object) -> str:
     """The internal key of a dropdown choice given its key or its label (KeyError if none)."""
     text = str(value).strip()
-    for k, label in _CHOICES[key]:
+    for k, label in CHOICES[key]:
         if text in (k, label):
             return k
     raise KeyError(text)
 
 
+def is_gizmo_mode(value: object) -> bool:
+    """Whether a ``target_mode`` value (key or label) is the 3D gizmo; False if unknown."""
+    try:
+        return canonical("target_mode", value) == "gizmo"
+    except KeyError:
+        return False
+
+
 def label_of(key: str, value: object) -> str:
     """The dropdown label of a choice given its key or its label (KeyError if none)."""
     k = canonical(key, value)
-    return dict(_CHOICES[key])[k]
+    return dict(CHOICES[key])[k]
 
 
 def is_arm(robot: Robot | None) -> bool:
@@ -487,7 +498,7 @@ def _choice(key: str, raw: object, what: str) -> str:
     try:
         return canonical(key, raw)
     except KeyError:
-        allowed = ", ".join(label for _k, label in _CHOICES[key])
+        allowed = ", ".join(label for _k, label in CHOICES[key])
         raise ParameterError(f"{what} must be one of: {allowed} (got {raw!r})", key) from None
 
 

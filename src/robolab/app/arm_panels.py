@@ -28,6 +28,7 @@ from .arm_model import (
     POSITION_ERRORS,
     TARGET_MODES,
     canonical,
+    is_gizmo_mode,
     label_of,
     target_key,
     target_range,
@@ -340,10 +341,7 @@ def apply_visibility(p: ArmPanels, values: dict[str, Any]) -> None:
         inv = canonical("cart_inverse", values.get("cart_inverse"))
     except KeyError:
         inv = ""
-    try:
-        gizmo = canonical("target_mode", values.get("target_mode")) == "gizmo"
-    except KeyError:
-        gizmo = False
+    gizmo = is_gizmo_mode(values.get("target_mode"))
     i = p.inputs
     i["ij_structure"].visible = kind == "independent_joint"
     i["ct_mode"].visible = kind == "computed_torque"

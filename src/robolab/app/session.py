@@ -74,14 +74,6 @@ _PLAIN_INPUTS = (
     "anti_windup",
 )
 _ARM_FIELDS = ("arm_settling_time", "gear_ratio")
-_ARM_CHOICE_KEYS = (
-    "arm_controller",
-    "ct_mode",
-    "cart_inverse",
-    "position_error",
-    "target_mode",
-    "path",
-)
 _SINGLE_KEYS = tuple(DEFAULTS)
 _TARGET = re.compile(r"target_\d+")
 LIVE_EVERY = 5
@@ -623,7 +615,7 @@ class Session:
                             f"{key!r} is not an input of {ap.robot.name!r} ({ap.robot.nv} joints)",
                             key,
                         )
-                    if key in _ARM_CHOICE_KEYS:
+                    if key in arm_model.CHOICES:
                         try:
                             value = label_of(key, value)
                         except KeyError:
@@ -731,11 +723,7 @@ class Session:
                 self.on_gizmo(g.position, g.wxyz)
 
             scene.gizmo.on_update(self._safe(gizmo))
-            try:
-                gz = canonical("target_mode", self._values.get("target_mode")) == "gizmo"
-            except KeyError:
-                gz = False
-            scene.set_gizmo(gz)
+            scene.set_gizmo(arm_model.is_gizmo_mode(self._values.get("target_mode")))
 
     # -- worker ----------------------------------------------------------------------------
 
@@ -871,10 +859,7 @@ class Session:
         if af.plan is not None:
             ap.result.content = af.result_md
             scene = self.arm_scene
-            try:
-                gizmo = canonical("target_mode", snap.get("target_mode")) == "gizmo"
-            except KeyError:
-                gizmo = False
+            gizmo = arm_model.is_gizmo_mode(snap.get("target_mode"))
             if scene is not None:
                 scene.show_goal(af.plan.p_goal)
                 if gizmo and snap.get("gizmo_position") is None:
