@@ -216,8 +216,7 @@ def target_range(robot: Robot, j: int) -> tuple[float, float]:
 
 def default_targets(robot: Robot) -> np.ndarray:
     """A demonstration target: home + 0.3 rad on every joint, kept inside the limits [rad]."""
-    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    lo, hi = robot.sample_limits
     margin = 0.05 * (hi - lo)
     goal = robot.home + np.where(np.array(robot.joint_kinds) == "prismatic", 0.02, 0.3)
     out = np.clip(goal, lo + margin, hi - margin)
@@ -404,8 +403,7 @@ def inverse_kinematics(
     if best_res <= IK_TOL or restarts <= 0:
         return best, best_res
     rng = np.random.default_rng(0)
-    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    lo, hi = robot.sample_limits
     for _ in range(restarts):
         theta, res = _ik_from(robot, p, R_d, rng.uniform(lo, hi), iterations, damping)
         if res < 0.5 * best_res:  # clearly better: do not flip branches for rounding

@@ -237,8 +237,7 @@ def inertia_range(
     """
     samples = int(check_number("samples", samples, low=1, low_open=False, high=1e6))
     rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    lo, hi = robot.sample_limits
     vals = np.array([effective_inertia(robot, rng.uniform(lo, hi), drives) for _ in range(samples)])
     return vals.min(axis=0), vals.max(axis=0)
 

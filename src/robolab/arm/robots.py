@@ -485,6 +485,15 @@ class Robot:
         return dict(self._locked)
 
     @property
+    def sample_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) per joint with +/-pi where a limit is infinite (continuous joints):
+        the range random or default configurations are drawn from [rad or m]."""
+        return (
+            np.where(np.isfinite(self.lower), self.lower, -np.pi),
+            np.where(np.isfinite(self.upper), self.upper, np.pi),
+        )
+
+    @property
     def has_continuous(self) -> bool:
         """Whether some joint is continuous (pinocchio q differs from theta)."""
         return not self._identity_q
