@@ -316,8 +316,10 @@ def _ee(robot: Robot, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _line_times(move_time: float, t0: float, n: int) -> np.ndarray:
     # Times at which a quintic-timed straight line reaches n + 1 equally spaced points: the
     # inverse of s(u) = 10 u^3 - 15 u^4 + 6 u^5 (monotonic on [0, 1]).
+    from ..arm import quintic_scaling
+
     u = np.linspace(0.0, 1.0, 2001)
-    s = u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+    s = quintic_scaling(u, 0.0, 1.0)[0]
     return t0 + move_time * np.interp(np.linspace(0.0, 1.0, n + 1), s, u)
 
 
@@ -533,11 +535,25 @@ def _quat_to_R(wxyz: Sequence[float]) -> np.ndarray:
 
 
 def R_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of a rotation matrix (for the gizmo)."""
-    import pinocchio as pin
-
-    q = pin.Quaternion(np.asarray(R, dtype=float))
-    return (float(q.w), float(q.x), float(q.y), float(q.z))
+    """Unit quaternion (w, x, y, z) of a rotation matrix, for the gizmo and the animation
+    (Shepperd's method, scalar code: viser.transforms.SO3.from_matrix costs ~0.2 ms per call
+    in numpy overhead)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    n = math.sqrt(sum(c * c for c in q))
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
 def _joint_goal(inputs: Mapping[str, Any], robot: Robot) -> np.ndarray:

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import RobotError
+from .arm_model import R_to_quat
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -77,27 +78,6 @@ _URDF_LOCK = threading.Lock()
 # Sessions share each robot's yourdfpy model (loaded once, meshes and all); ViserUrdf
 # mutates its configuration in update_cfg() and reads transforms back, so every use of a
 # shared model is serialised by this lock (held for microseconds per frame).
-
-
-def _quat_wxyz(R: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, scalar code:
-    viser.transforms.SO3.from_matrix costs ~0.2 ms per call in numpy overhead)."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
-    tr = m00 + m11 + m22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 > m11 and m00 > m22:
-        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 > m22:
-        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    n = math.sqrt(sum(c * c for c in q))
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
 def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -161,7 +141,7 @@ class _JointPoser:
             if prismatic:
                 frame.position = origin[:3, 3] + origin[:3, :3] @ (axis * q)
             else:
-                frame.wxyz = _quat_wxyz(origin[:3, :3] @ _axis_rotation(axis, q))
+                frame.wxyz = R_to_quat(origin[:3, :3] @ _axis_rotation(axis, q))
             sent += 1
         return sent
 
@@ -347,7 +327,7 @@ class ArmScene:
         if p is not None and np.all(np.isfinite(p)):
             self.gizmo.position = tuple(float(x) for x in p)
         if R is not None and np.all(np.isfinite(R)):
-            self.gizmo.wxyz = _quat_wxyz(np.asarray(R, dtype=float))
+            self.gizmo.wxyz = R_to_quat(np.asarray(R, dtype=float))
         self.gizmo.visible = bool(visible)
         self.goal.visible = not visible
 
