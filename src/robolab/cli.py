@@ -1,4 +1,4 @@
-"""Command line: ``robolab serve | shot | bench``.
+"""Command line: ``robolab serve | shot | bench | loadtest | lessons | class``.
 
 Each subcommand lives in its own module, which provides ``add_arguments(parser)`` and
 ``run(args) -> int``; this file only wires them up (imports are lazy so ``--help`` is fast).
@@ -15,6 +15,9 @@ _COMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("robolab.app.serve_cmd", "run the live design studio for a class"),
     "shot": ("robolab.tools.shot", "save a headless screenshot of the studio"),
     "bench": ("robolab.tools.bench", "benchmark the analysis engine and the arm simulation"),
+    "loadtest": ("robolab.tools.loadtest", "simulate a class of students against a studio"),
+    "lessons": ("robolab.lessons.cli", "list, check and create lesson files"),
+    "class": ("robolab.classroom.cli", "the class directory: export progress"),
 }
 
 

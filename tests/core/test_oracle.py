@@ -142,12 +142,13 @@ def exact_step(system, gains: Gains, t: np.ndarray, full: bool = True) -> np.nda
 
     mpmath.mp.dps = 50
     num, _, char, _ = loop_polys(plant_model(system, full), gains)
-    n_ = [mpmath.mpf(c) for c in num]
-    p_ = [mpmath.mpf(c) for c in char]
-    rts = mpmath.polyroots(p_, maxsteps=500, extraprec=500)
-    dp = [c * (len(p_) - 1 - i) for i, c in enumerate(p_[:-1])]
-    res = [mpmath.polyval(n_, r) / (r * mpmath.polyval(dp, r)) for r in rts]
-    final = mpmath.polyval(n_, 0) / mpmath.polyval(p_, 0)
+    # Coefficients in ascending powers (mpmath 1.4 deprecates the descending order).
+    n_ = [mpmath.mpf(c) for c in reversed(num)]
+    p_ = [mpmath.mpf(c) for c in reversed(char)]
+    rts = mpmath.polyroots(p_, maxsteps=500, extraprec=500, asc=True)
+    dp = [c * i for i, c in enumerate(p_)][1:]
+    res = [mpmath.polyval(n_, r, asc=True) / (r * mpmath.polyval(dp, r, asc=True)) for r in rts]
+    final = mpmath.polyval(n_, 0, asc=True) / mpmath.polyval(p_, 0, asc=True)
     return np.array(
         [
             float(
