@@ -104,7 +104,14 @@ def test_planar_arm_renders_plays_and_switches_controller(
     if artifacts is not None:
         page.screenshot(path=str(artifacts / "arm-playing.png"))
     click_button(page, "Pause")
-    assert session.runner.idle(60)
+    # The click reaches the server a little later (later still on a busy machine): wait for
+    # the pause to be applied and its last frame pushed, then for the page to show that frame
+    # (the live readout's time; messages reach a tab in order, so every pose before it has
+    # been applied too). Only then does "standing still" mean something.
+    assert wait_until(lambda: not session.runner.playing)
+    assert session.runner.wait_paused(60)
+    t_paused = f"t = {session.runner.t:.2f} s"
+    page.get_by_text(t_paused, exact=False).first.wait_for(timeout=60_000)
     q_paused = page.evaluate(NODE_QUAT_JS, link)
     page.wait_for_timeout(500)
     assert page.evaluate(NODE_QUAT_JS, link) == q_paused

@@ -192,18 +192,30 @@ class ArmRunner:
         (or closed); False on timeout. While playing, frames keep coming: this only says that
         the requests so far have been applied and shown."""
         with self._cond:
+            return self._cond.wait_for(lambda: self._closed or self._settled(), timeout)
+
+    def wait_paused(self, timeout: float = 10.0) -> bool:
+        """Block until the animation is paused and its last frame has been pushed: the pose
+        the sink got last is where the arm stands until Play (or a new plan, or Reset).
+
+        A Pause that lands while a tick is simulating lets that tick finish and push its pose,
+        then one more frame (chart, trail, readout) follows; this waits for both. False on
+        timeout. Unlike :meth:`idle`, it does not return while the arm is still playing (a
+        Pause click may reach the server later than the caller expects on a busy machine).
+        """
+        with self._cond:
             return self._cond.wait_for(
-                lambda: (
-                    self._closed
-                    or (
-                        self._pending_plan is None
-                        and not self._pending_reset
-                        and not self._refresh
-                        and not self._busy
-                    )
-                ),
-                timeout,
+                lambda: self._closed or (not self._playing and self._settled()), timeout
             )
+
+    def _settled(self) -> bool:
+        # Called with self._cond held.
+        return (
+            self._pending_plan is None
+            and not self._pending_reset
+            and not self._refresh
+            and not self._busy
+        )
 
     def wait_frames(self, n: int, timeout: float = 30.0) -> bool:
         """Block until at least ``n`` frames were pushed in total; False on timeout."""
@@ -310,6 +322,9 @@ class ArmRunner:
                 self._pending_plan = None
                 self._pending_reset = False
                 playing = self._playing
+                if not playing:
+                    # A Pause during the wait above: this frame is the refresh it asked for.
+                    self._refresh = False
                 self._busy = True
             now = time.monotonic()
             elapsed = 0.0
