@@ -555,12 +555,8 @@ def check(name: str, value: object, *, robot: Robot | None = None, choices: tupl
                 for k, label in row.choices:
                     if text in (k, label) and k in allowed:
                         return k
-        shown = (
-            ", ".join(allowed)
-            if not row.choices
-            else ", ".join(k for k in row.keys if k in allowed)
-        )
-        raise _refuse(row, value, f"one of {shown}")
+        shown = ", ".join(k for k in (row.keys or allowed) if k in allowed)
+        raise _refuse(row, value, f"one of {shown}" if shown else "one of the studio's choices")
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise _refuse(row, value, f"a finite number in {row.interval()}")
     x = parse_number(value)
