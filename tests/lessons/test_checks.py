@@ -50,7 +50,29 @@ def test_a_missing_value_makes_the_check_not_pass():
         ("result.overshoot.__class__", "unknown name 'result.overshoot.__class__' in a check"),
         ("[x for x in ()]", "ListComp is not allowed in a check"),
         ("lambda: 1", "Lambda is not allowed in a check"),
-        ("2 ** 1000000", "operator Pow is not allowed in a check"),
+        ("2 ** 1000000", "the exponent of ** must be a number from -100 to 100 (got 1000000)"),
+        ("10**10**10", "the exponent of ** must be a number from -100 to 100 (got 10 ** 10)"),
+        (
+            "2 ** spec.zeta > 1",
+            "the exponent of ** must be a number from -100 to 100 (got spec.zeta)",
+        ),
+        ("result[0] > 1", "Subscript is not allowed in a check"),
+        ("{1: 2}", "Dict is not allowed in a check"),
+        ("(x := 1)", "NamedExpr is not allowed in a check"),
+        ("f'{spec.zeta}'", "JoinedStr is not allowed in a check"),
+        ("spec.zeta.real > 0", "unknown name 'spec.zeta.real' in a check"),
+        ("().__class__", "() is not a name"),
+        (
+            "'a'.upper() == 'A'",
+            "a check may only call abs, approx, isfinite, max, min, round (got 'a'.upper)",
+        ),
+        ("import os", "check 'import os' is not a valid expression: invalid syntax"),
+        ("'ab' * 400000000 == 'x'", "arithmetic needs numbers (got 'ab')"),
+        ("not " * 40 + "full", "a check must nest at most 32 levels deep"),
+        ("min(1)", "min takes 2 to 8 arguments (got 1)"),
+        ("approx(spec.zeta)", "approx takes 2 arguments (got 1)"),
+        ("abs(spec.zeta, rel=1)", "only approx takes the keyword 'rel' (got it in abs)"),
+        ("max(*[1, 2])", "Starred is not allowed in a check"),
         ("spec.zeta if True else 1", "IfExp is not allowed in a check"),
         ("controller in 'PD'", "comparison In is not allowed in a check"),
         ("(1).real", "1 is not a name"),
@@ -74,6 +96,31 @@ def test_evaluation_errors_name_the_check():
     with pytest.raises(CheckError) as info:
         c.passes(NS)
     assert str(info.value) == "check 'spec.zeta / 0 > 1' failed to evaluate: float division by zero"
+
+
+def test_powers_are_float_powers_within_bounds():
+    """``**`` with a literal exponent evaluates as a float power; an overflow is a CheckError."""
+    ns = {"spec.wn": 3.0}
+    assert compile_check("spec.wn ** 2 == 9", frozenset(ns)).passes(ns) is True
+    assert compile_check("spec.wn ** -1 < 0.34", frozenset(ns)).passes(ns) is True
+    big = compile_check("(spec.wn * 1e300) ** 100 > 1", frozenset(ns))
+    with pytest.raises(CheckError) as info:
+        big.passes(ns)
+    assert str(info.value) == (
+        "check '(spec.wn * 1e300) ** 100 > 1' failed to evaluate: math range error"
+    )
+
+
+def test_arithmetic_on_text_values_fails_cleanly():
+    """A name holding text in arithmetic raises CheckError, never builds a huge string."""
+    ns = {"controller": "PD"}
+    c = compile_check("controller * 1000000000 == 'x'", frozenset(ns))
+    with pytest.raises(CheckError) as info:
+        c.passes(ns)
+    assert str(info.value) == (
+        "check \"controller * 1000000000 == 'x'\" failed to evaluate: arithmetic needs "
+        "numbers (got 'PD')"
+    )
 
 
 def test_names_lists_what_a_check_reads():

@@ -1,4 +1,4 @@
-"""Load lessons from Markdown files with TOML front matter.
+"""Load the lessons of a folder: every ``NN-name.md`` but ``README.md``.
 
 A lesson file looks like::
 
@@ -9,7 +9,7 @@ A lesson file looks like::
     summary = "Why the PD design overshoots more than its spec."
     equations = ["176.30", "176.32", "176.33"]
     +++
-    Intro paragraph(s).
+    Intro paragraph(s), with math such as $K(s) = K_D s + K_p$.
 
     ## Design PD from the specs
     Try this: ...
@@ -24,35 +24,38 @@ A lesson file looks like::
 
     Hint: the zero sits at -K_p/K_D.
 
-Every ``## `` heading starts a step. A ``set`` block is TOML (keys from
-:data:`~robolab.lessons.model.SETTABLE`) applied when the step opens, a ``solution`` block
-(same form, never shown) the inputs that make the check pass, a ``check`` block one expression of
-:mod:`robolab.lessons.checks` over :data:`~robolab.lessons.context.NAMES`, and a paragraph
-starting with ``Hint:`` the hint. Problems raise :class:`~robolab.lessons.checks.CheckError`
-or :class:`LessonError` naming the file and the step.
+:mod:`robolab.lessons.parser` reads one file (Markdown parsed with markdown-it, math typeset
+by :mod:`robolab.lessons.mathml`); this module reads a folder. One bad file does not stop the
+others: :func:`load_lessons_report` returns the lessons that loaded and a ``file:line``
+problem for each file that did not, :func:`load_lessons` the lessons alone. Problems and the
+lessons' warnings (``Lesson.warnings``: math shown as code, ...) are also logged on the
+``robolab.lessons`` logger.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import re
-import tomllib
 from pathlib import Path
-from types import MappingProxyType
 
-from ..errors import RobolabError
-from .checks import CheckError, compile_check
-from .context import NAMES
-from .model import SETTABLE, Lesson, Step
+from .model import Lesson
+from .parser import parse_lesson_file
+from .problems import LessonError, LessonProblem, LessonReport
 
-__all__ = ["LessonError", "default_lesson_dir", "find_lesson", "load_lesson", "load_lessons"]
+__all__ = [
+    "LessonError",
+    "default_lesson_dir",
+    "find_lesson",
+    "lesson_files",
+    "load_lesson",
+    "load_lessons",
+    "load_lessons_report",
+]
 
-_ID = re.compile(r"^[a-z0-9][a-z0-9-]{0,40}$")
-_FENCE = re.compile(r"^```(\w+)[ \t]*\n(.*?)^```[ \t]*$", re.S | re.M)
+log = logging.getLogger("robolab.lessons")
 
-
-class LessonError(RobolabError):
-    """A lesson file is malformed, or a lesson id is unknown."""
+_ID_LINE = re.compile(r"^\s*id\s*=")
 
 
 def default_lesson_dir() -> Path:
@@ -63,103 +66,68 @@ def default_lesson_dir() -> Path:
     return Path(__file__).resolve().parents[3] / "lessons"
 
 
-def _parse_step(title: str, text: str, where: str) -> Step:
-    blocks: dict[str, dict[str, object]] = {"set": {}, "solution": {}}
-    check = None
-    for m in _FENCE.finditer(text):
-        kind, content = m.group(1), m.group(2)
-        if kind in blocks:
-            try:
-                data = tomllib.loads(content)
-            except tomllib.TOMLDecodeError as exc:
-                raise LessonError(f"{where}: bad {kind} block: {exc}") from None
-            for k, v in data.items():
-                if k not in SETTABLE:
-                    raise LessonError(
-                        f"{where}: {kind} block: unknown studio input {k!r}; allowed: "
-                        + ", ".join(sorted(SETTABLE))
-                    )
-                want = SETTABLE[k]
-                if not isinstance(v, want) or (want is not bool and isinstance(v, bool)):
-                    raise LessonError(f"{where}: {kind} block: {k} has the wrong type ({v!r})")
-            blocks[kind].update(data)
-        elif kind == "check":
-            if check is not None:
-                raise LessonError(f"{where}: more than one check block")
-            try:
-                check = compile_check(" ".join(content.split()), NAMES)
-            except CheckError as exc:
-                raise LessonError(f"{where}: {exc}") from None
-    hidden = ("set", "solution", "check")
-    body = _FENCE.sub(lambda m: "" if m.group(1) in hidden else m.group(0), text)
-    hint = ""
-    paras = [p.strip() for p in re.split(r"\n\s*\n", body)]
-    kept = []
-    for p in paras:
-        if p.startswith("Hint:"):
-            hint = " ".join(p[len("Hint:") :].split())
-        elif p:
-            kept.append(p)
-    return Step(
-        title=title,
-        body="\n\n".join(kept),
-        settings=MappingProxyType(blocks["set"]),
-        check=check,
-        hint=hint,
-        solution=MappingProxyType(blocks["solution"]),
-    )
+def load_lesson(path: Path | str) -> Lesson:
+    """Parse one lesson file; :class:`LessonError` (``file:line: ...``) if it is malformed."""
+    return parse_lesson_file(path)[0]
 
 
-def load_lesson(path: Path) -> Lesson:
-    """Parse one lesson file."""
-    path = Path(path)
-    text = path.read_text(encoding="utf-8")
-    if not text.startswith("+++"):
-        raise LessonError(f"{path.name}: a lesson starts with +++ TOML front matter +++")
+def lesson_files(directory: Path | str) -> list[Path]:
+    """The lesson files of ``directory``: ``*.md`` but ``README.md``, sorted by name."""
+    d = Path(directory)
+    return [p for p in sorted(d.glob("*.md")) if p.name != "README.md" and p.is_file()]
+
+
+def _id_line(path: Path) -> int:
     try:
-        _, front, body = text.split("+++", 2)
-        meta = tomllib.loads(front)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise LessonError(f"{path.name}: bad front matter: {exc}") from None
-    for key in ("id", "title", "order", "summary"):
-        if key not in meta:
-            raise LessonError(f"{path.name}: front matter needs {key!r}")
-    lid = str(meta["id"])
-    if not _ID.match(lid):
-        raise LessonError(
-            f"{path.name}: id must be lowercase letters, digits and '-' (got {lid!r})"
-        )
-    parts = re.split(r"^## +(.+?)\s*$", body, flags=re.M)
-    intro, rest = parts[0].strip(), parts[1:]
-    steps = tuple(
-        _parse_step(rest[i], rest[i + 1], f"{path.name}, step {i // 2 + 1} ({rest[i]})")
-        for i in range(0, len(rest), 2)
-    )
-    if not steps:
-        raise LessonError(f"{path.name}: a lesson needs at least one '## ' step")
-    return Lesson(
-        id=lid,
-        title=str(meta["title"]),
-        order=int(meta["order"]),
-        summary=str(meta["summary"]),
-        intro=intro,
-        steps=steps,
-        equations=tuple(str(e) for e in meta.get("equations", ())),
-        source=str(path),
-    )
+        for n, line in enumerate(path.read_text(encoding="utf-8").split("\n"), start=1):
+            if _ID_LINE.match(line):
+                return n
+    except (OSError, UnicodeDecodeError):  # pragma: no cover - it was just read
+        pass
+    return 0
 
 
-def load_lessons(directory: Path | None = None) -> tuple[Lesson, ...]:
-    """All lessons of ``directory`` (default :func:`default_lesson_dir`), sorted by order."""
+def load_lessons_report(directory: Path | str | None = None) -> LessonReport:
+    """The lessons of ``directory`` (default :func:`default_lesson_dir`) that load, sorted
+    by order then id, and a problem per file that does not (a second file with an id
+    already seen, in name order, is a problem too). A missing folder gives no lessons."""
     d = Path(directory) if directory is not None else default_lesson_dir()
     if not d.is_dir():
-        return ()
-    lessons = [load_lesson(p) for p in sorted(d.glob("*.md")) if p.name != "README.md"]
-    ids = [lesson.id for lesson in lessons]
-    dupes = sorted({i for i in ids if ids.count(i) > 1})
-    if dupes:
-        raise LessonError(f"duplicate lesson id(s): {', '.join(dupes)}")
-    return tuple(sorted(lessons, key=lambda lesson: (lesson.order, lesson.id)))
+        return LessonReport((), ())
+    lessons: list[Lesson] = []
+    problems: list[LessonProblem] = []
+    seen: dict[str, Path] = {}
+    for path in lesson_files(d):
+        try:
+            lesson = load_lesson(path)
+        except LessonError as exc:
+            problems.append(exc.problem())
+            continue
+        if lesson.id in seen:
+            problems.append(
+                LessonProblem(
+                    path,
+                    _id_line(path),
+                    f"duplicate lesson id {lesson.id!r} (also in {seen[lesson.id].name}); "
+                    "this file is not loaded",
+                )
+            )
+            continue
+        seen[lesson.id] = path
+        lessons.append(lesson)
+    for problem in problems:
+        log.warning("lesson not loaded: %s", problem)
+    for lesson in lessons:
+        for warning in lesson.warnings:
+            log.warning("lesson warning: %s", warning)
+    return LessonReport(
+        tuple(sorted(lessons, key=lambda lesson: (lesson.order, lesson.id))), tuple(problems)
+    )
+
+
+def load_lessons(directory: Path | str | None = None) -> tuple[Lesson, ...]:
+    """The lessons of ``directory`` that load (see :func:`load_lessons_report`)."""
+    return load_lessons_report(directory).lessons
 
 
 def find_lesson(lesson_id: str, lessons: tuple[Lesson, ...] | None = None) -> Lesson:

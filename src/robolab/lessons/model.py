@@ -1,8 +1,9 @@
 """Lessons as data: a :class:`Lesson` is a titled list of :class:`Step`.
 
-Each step has prose (GitHub markdown, raw HTML allowed; viser renders no LaTeX), optional
-studio settings it applies when the student opens it, and an optional check that tells
-the student when the step is done.
+Each step has prose (GitHub markdown, raw HTML allowed; viser renders no LaTeX, so the
+loader has already turned the lesson's ``$...$`` math into MathML, see
+:mod:`robolab.lessons.mathml`), optional studio settings it applies when the student opens
+it, and an optional check that tells the student when the step is done.
 """
 
 from __future__ import annotations
@@ -12,58 +13,19 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from ..inputs import INPUTS
 from .checks import Check
 
 __all__ = ["SETTABLE", "Lesson", "Step"]
 
+_TYPES: dict[str, type | tuple[type, ...]] = {"number": (int, float), "flag": bool, "choice": str}
+
 SETTABLE: Mapping[str, type | tuple[type, ...]] = MappingProxyType(
-    {
-        "preset": str,
-        "controller": str,
-        "gain_mode": str,
-        "p_match": str,
-        "full": bool,
-        "saturation": bool,
-        "anti_windup": bool,
-        "overshoot_pct": (int, float),
-        "settling_time": (int, float),
-        "d_ratio": (int, float),
-        "V_max": (int, float),
-        "step": (int, float),
-        "Kp": (int, float),
-        "Kd": (int, float),
-        "Ki": (int, float),
-        "J_m": (int, float),
-        "J_l": (int, float),
-        "r": (int, float),
-        "B": (int, float),
-        "R": (int, float),
-        "L": (int, float),
-        "K_t": (int, float),
-        "K_b": (int, float),
-        # The multi-joint studio (robolab.app.arm_model): robot by catalogue name, choices by
-        # key or label, numbers in the panel's units (targets in degrees, or m if prismatic).
-        "robot": str,
-        "arm_controller": str,
-        "ij_structure": str,
-        "ct_mode": str,
-        "cart_inverse": str,
-        "position_error": str,
-        "target_mode": str,
-        "path": str,
-        "saturate": bool,
-        "payload_error_pct": (int, float),
-        "inertia_error_pct": (int, float),
-        "damping": (int, float),
-        "arm_overshoot_pct": (int, float),
-        "arm_settling_time": (int, float),
-        "gear_ratio": (int, float),
-        "move_time": (int, float),
-        "speed": (int, float),
-        **{f"target_{i}": (int, float) for i in range(1, 13)},
-    }
+    {name: _TYPES[row.kind] for name, row in INPUTS.items()}
 )
-"""Studio inputs a lesson step may set, with their types (the studio's panel keys)."""
+"""Studio inputs a lesson step may set, with their types: every row of the input table
+(:data:`robolab.inputs.INPUTS`; numbers in the panel's units, choices by key or label, the
+robot by catalogue name). The values are checked against the table as well (replay)."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +35,8 @@ class Step:
     title: str
     """Heading of the step."""
     body: str
-    """The step's prose (markdown) without its fenced blocks."""
+    """The step's prose (Markdown, math as MathML) without its set/solution/check blocks
+    and its hint."""
     settings: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     """Studio inputs applied when the step opens (keys from :data:`SETTABLE`)."""
     check: Check | None = None
@@ -82,6 +45,12 @@ class Step:
     """Shown while the check does not pass."""
     solution: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     """Studio inputs that make the check pass (the "Show me" button; tests replay them)."""
+    line: int = 0
+    """1-based line of the step's ``## `` heading in its file (0: not from a file)."""
+    lines: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}))
+    """1-based line of each part the file gave: "set", "solution", "check", "hint"."""
+    hint_markdown: str = ""
+    """The hint as Markdown with its math typeset (``hint`` is the text as written)."""
 
 
 @dataclass(frozen=True)
@@ -97,10 +66,13 @@ class Lesson:
     summary: str
     """One sentence: what the student learns."""
     intro: str
-    """Markdown shown above the steps."""
+    """Markdown shown above the steps (math as MathML)."""
     steps: tuple[Step, ...]
     """The steps, in order."""
     equations: tuple[str, ...] = ()
     """Chapter equations (and errata rows) the lesson covers, e.g. ("176.32", "176.33")."""
     source: str = ""
     """File the lesson was loaded from (for messages)."""
+    warnings: tuple[str, ...] = ()
+    """``file:line: message`` of what loaded but looks wrong (e.g. math that could not be
+    typeset and is shown as code)."""
