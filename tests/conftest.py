@@ -88,7 +88,7 @@ def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
 
     Each call is a separate context (its own cookies and storage), i.e. another student.
     """
-    from robolab.app.panels import STATUS_ID
+    from robolab.app.format import STATUS_ID
     from robolab.tools.browser import new_page
 
     contexts: list[Any] = []

@@ -5,12 +5,12 @@ A student's slider or text box, a lesson's ``set`` / ``solution`` block, ``robol
 :func:`check`, so an input accepts the same values wherever it comes from, and a refusal
 names the input and its range the same way (``"settling_time must be a finite number in
 [1e-06, 1e+06] s (got 0)"``). The panels draw their widgets from the same rows (labels,
-units, slider ranges, dropdown choices).
+units, slider ranges, dropdown choices, hints).
 
-Bounds are where the mathematics needs them, not arbitrary: e.g. the settling time's lower
-bound keeps w_n = 4/(zeta_d t_s) (corrected 176.16) below the analysis' 1e9 rad/s for every
-overshoot the studio accepts (M_p <= 60 % gives zeta_d >= 0.16); the motor constants' bounds
-are those of :class:`robolab.Motor` (a test keeps the two equal).
+Bounds are where the mathematics needs them: e.g. the settling time's lower bound keeps
+w_n = 4/(zeta_d t_s) (corrected 176.16) far below the analysis' 1e9 rad/s for every overshoot
+the studio accepts (M_p <= 60 % gives zeta_d >= 0.16); the motor constants' bounds are those
+of :class:`robolab.Motor` (a test keeps the two equal). Sliders span exactly what is accepted.
 
 Pure data and parsing: no viser, no numpy. Values a student types stay text in the session
 (the text box shows what was typed); :func:`parse_number` and :func:`check` turn them into
@@ -40,6 +40,7 @@ __all__ = [
     "Input",
     "canonical",
     "check",
+    "joint_of",
     "label_of",
     "parse_number",
     "target_key",
@@ -50,15 +51,13 @@ __all__ = [
 Kind = Literal["number", "choice", "flag"]
 
 TEXT_LIMIT = 64
-"""Longest text accepted for any input [characters] (a number never needs more)."""
+"""Longest text kept from any input [characters] (a number never needs more)."""
 
 MOTOR_FIELDS = ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b")
 """Motor constants in panel order (names as in :class:`robolab.Motor`)."""
 
 MAX_JOINTS = 12
 """Joint-target inputs target_1 .. target_12 exist (robots with more joints hold the rest)."""
-
-_BIG = 1e9  # robolab.core.motor's bound on every motor constant
 
 
 @dataclass(frozen=True)
@@ -71,8 +70,11 @@ class Input:
     """"number", "choice" (one of :attr:`choices`) or "flag" (true/false)."""
     label: str
     """What the panel shows."""
+    panel: str
+    """Panel whose message line reports a refusal: "motor", "specs", "controller",
+    "simulation", "robot", "arm" or "target" ("plots" for the plot choices)."""
     unit: str = ""
-    """Unit of a number, as messages write it (ASCII, as :mod:`robolab.core` does)."""
+    """Unit of a number as messages write it (ASCII, as :mod:`robolab.core` does)."""
     shown_unit: str = ""
     """Unit as the panel shows it, when it differs from :attr:`unit` (``Ω`` for ``Ohm``)."""
     low: float | None = None
@@ -94,18 +96,20 @@ class Input:
     """Decades the log10 slider of a text field spans (10**lo .. 10**hi)."""
     step: float | None = None
     """Step of a plain slider."""
+    field: str = ""
+    """Name messages use when it reads better than :attr:`name` ("gear ratio N")."""
     hint: str = ""
     """The panel's hover help."""
-    arm: bool = False
-    """Whether the input belongs to the multi-joint (arm) panels."""
 
-    def interval(self) -> str:
-        """The accepted set as messages write it, e.g. ``(0, 1e+09] Ohm``."""
-        lo = "(" if (self.low is None or self.low_open) else "["
-        hi = ")" if (self.high is None or self.high_open) else "]"
-        a = "-inf" if self.low is None else f"{self.low:g}"
-        b = "inf" if self.high is None else f"{self.high:g}"
-        return f"{lo}{a}, {b}{hi}" + (f" {self.unit}" if self.unit else "")
+    @property
+    def arm(self) -> bool:
+        """Whether the input belongs to the multi-joint (arm) panels."""
+        return self.panel in ("arm", "target")
+
+    @property
+    def what(self) -> str:
+        """The input's name in messages."""
+        return self.field or self.name
 
     @property
     def display_unit(self) -> str:
@@ -124,7 +128,8 @@ class Input:
 
 
 def parse_number(text: object) -> object:
-    """``float(text)`` when the text is a number, else ``text`` unchanged.
+    """``float(text)`` when the text is a number, else ``text`` unchanged (stripped, and cut
+    to :data:`TEXT_LIMIT` characters).
 
     A decimal comma is read as a point when there is no point (``"0,5"``), as many students
     type it. The checks then reject the leftovers with a message naming the field and its
@@ -148,9 +153,12 @@ def parse_number(text: object) -> object:
 
 # -- choices ----------------------------------------------------------------------------------
 
-CONTROLLER_CHOICES = (("P", "P"), ("PD", "PD"), ("PID", "PID"))
-GAIN_MODE_CHOICES = (("from specs", "from specs"), ("manual", "manual"))
-P_MATCH_CHOICES = (("w_nd (176.22)", "w_nd (176.22)"), ("zeta_d", "zeta_d"))
+
+def _same(*keys: str) -> tuple[tuple[str, str], ...]:
+    return tuple((k, k) for k in keys)
+
+
+CONTROLLER_CHOICES = _same("P", "PD", "PID")
 PRESET_CHOICES = (
     ("handbook", "Handbook worked example (K_m = 2, T_m = 0.5)"),
     ("ctms", "CTMS DC motor"),
@@ -165,7 +173,6 @@ ARM_CHOICES: Mapping[str, tuple[tuple[str, str], ...]] = MappingProxyType(
             ("computed_torque", "Computed torque"),
             ("cartesian", "Cartesian"),
         ),
-        "ij_structure": CONTROLLER_CHOICES,
         "ct_mode": (
             ("inverse_dynamics", "inverse dynamics (176.50-176.51)"),
             ("feedforward", "feedforward (176.49)"),
@@ -191,286 +198,147 @@ ARM_CHOICES: Mapping[str, tuple[tuple[str, str], ...]] = MappingProxyType(
 """The arm dropdowns by input key, each a tuple of (key, label) choices."""
 
 
-def _number(name: str, label: str, unit: str, low: float | None, high: float | None, **kw: Any):
-    return Input(name, "number", label, unit=unit, low=low, high=high, **kw)
+# -- the table ---------------------------------------------------------------------------------
 
 
-def _choice(name: str, label: str, choices: tuple[tuple[str, str], ...], default: str, **kw: Any):
-    return Input(name, "choice", label, choices=choices, default=default, **kw)
+def _num(name: str, panel: str, label: str, unit: str, low: float, high: float, **kw: Any):
+    return Input(name, "number", label, panel, unit=unit, low=low, high=high, **kw)
 
 
-def _motor(name: str, unit: str, exps: tuple[int, int], hint: str, *, zero_ok: bool = False):
-    ascii_unit = unit.replace("²", "^2").replace("Ω", "Ohm")
-    return _number(
+def _text(name: str, panel: str, label: str, unit: str, low: float, high: float, exps, **kw):
+    return _num(name, panel, label, unit, low, high, text=True, exponents=exps, **kw)
+
+
+def _pick(name: str, panel: str, label: str, choices, default: str | None = None, **kw: Any):
+    return Input(
+        name, "choice", label, panel, choices=choices, default=default or choices[0][1], **kw
+    )
+
+
+def _flag(name: str, panel: str, label: str, default: bool, **kw: Any):
+    return Input(name, "flag", label, panel, default=default, **kw)
+
+
+def _motor(name: str, shown: str, exps: tuple[int, int], hint: str, zero_ok: bool = False):
+    unit = shown.replace("²", "^2").replace("Ω", "Ohm")
+    high = 1.0 if name == "r" else 1e9  # robolab.core.motor's bounds
+    return _text(
         name,
+        "motor",
         name,
-        ascii_unit,
+        unit,
         0.0,
-        1.0 if name == "r" else _BIG,
+        high,
+        exps,
         low_open=not zero_ok,
-        text=True,
-        exponents=exps,
         hint=hint,
-        shown_unit=unit if unit != ascii_unit else "",
+        shown_unit=shown if shown != unit else "",
     )
 
 
 def _target(i: int) -> Input:
-    return _number(
+    return _num(
         f"target_{i}",
+        "target",
         f"joint {i} target",
         "° or m",
-        None,
-        None,
-        arm=True,
+        -math.inf,
+        math.inf,
         hint="Target of one joint, within its URDF limits (degrees; metres if prismatic).",
     )
 
 
+# The rows are kept one per line or two (ruff format would spread each over ten lines).
+# fmt: off
 _ROWS: tuple[Input, ...] = (
-    # -- single joint: motor (176.1-176.8) --------------------------------------------------
-    _choice("preset", "Preset", PRESET_CHOICES, "handbook"),
-    Input("full", "flag", "Full model (with L)", default=True),
+    # -- single joint: motor (176.1-176.8) ------------------------------------------------
+    _pick("preset", "motor", "Preset", PRESET_CHOICES, "handbook"),
+    _flag("full", "motor", "Full model (with L)", True,
+          hint="Analyse the third-order model with the armature inductance (corrected 176.3) "
+          "instead of the reduced K_m/(s(T_m s+1)) of 176.8. The design always uses the reduced "
+          "model, as the chapter does."),
     _motor("J_m", "kg m²", (-8, 0), "Rotor inertia of the motor."),
-    _motor(
-        "J_l",
-        "kg m²",
-        (-8, 0),
-        "Link (load) inertia about the joint; referred to the motor as r² J_l (176.1).",
-        zero_ok=True,
-    ),
-    _motor(
-        "r",
-        "",
-        (-3, 0),
-        "Gear ratio r = link speed / motor speed (≤ 1); a 10:1 reduction is r = 0.1.",
-    ),
-    _motor(
-        "B", "N m s/rad", (-9, -1), "Viscous damping referred to the motor shaft.", zero_ok=True
-    ),
+    _motor("J_l", "kg m²", (-8, 0), "Link (load) inertia about the joint; referred to the motor "
+           "as r² J_l (176.1).", zero_ok=True),
+    _motor("r", "", (-3, 0), "Gear ratio r = link speed / motor speed (≤ 1); a 10:1 reduction "
+           "is r = 0.1."),
+    _motor("B", "N m s/rad", (-9, -1), "Viscous damping referred to the motor shaft.", True),
     _motor("R", "Ω", (-2, 3), "Armature resistance."),
-    _motor(
-        "L", "H", (-7, -1), "Armature inductance; it adds the fast electrical pole.", zero_ok=True
-    ),
+    _motor("L", "H", (-7, -1), "Armature inductance; it adds the fast electrical pole.", True),
     _motor("K_t", "N m/A", (-4, 1), "Torque constant (torque per ampere)."),
-    _motor(
-        "K_b", "V s/rad", (-4, 1), "Back-EMF constant (volts per rad/s); equals K_t in SI units."
-    ),
-    # -- specs (176.12-176.17) ----------------------------------------------------------------
-    _number(
-        "overshoot_pct",
-        "Overshoot M_p",
-        "%",
-        0.0,
-        60.0,
-        low_open=True,
-        default=5.0,
-        step=0.1,
-        hint="Largest allowed overshoot, in percent of the final value (176.13).",
-    ),
-    _number(
-        "settling_time",
-        "t_s",
-        "s",
-        1e-6,
-        1e6,
-        text=True,
-        exponents=(-3, 2),
-        hint="2 % settling time, read as t_s = 4/(ζ_d ω_nd) (176.14).",
-    ),
-    # -- controller (176.18-176.48) -----------------------------------------------------------
-    _choice("controller", "Structure", CONTROLLER_CHOICES, "PD"),
-    _choice("gain_mode", "Gains", GAIN_MODE_CHOICES, "from specs"),
-    _number(
-        "d_ratio",
-        "Extra pole d / (ζ_d ω_nd)",
-        "",
-        0.5,
-        20.0,
-        default=5.0,
-        step=0.1,
-        hint="PID: the third target pole sits at s = -d (176.48); the chapter's rule wants it "
-        "at least 3x further left than the dominant poles.",
-    ),
-    _choice("p_match", "P matches", P_MATCH_CHOICES, "w_nd (176.22)"),
-    _number(
-        "Kp",
-        "K_p",
-        "V/rad",
-        -1e12,
-        1e12,
-        default="1",
-        text=True,
-        exponents=(-3, 4),
-        hint="Proportional gain.",
-    ),
-    _number(
-        "Kd",
-        "K_D",
-        "V s/rad",
-        -1e12,
-        1e12,
-        default="0",
-        text=True,
-        exponents=(-4, 3),
-        hint="Derivative gain.",
-    ),
-    _number(
-        "Ki",
-        "K_I",
-        "V/(rad s)",
-        -1e12,
-        1e12,
-        default="0",
-        text=True,
-        exponents=(-2, 6),
-        hint="Integral gain.",
-    ),
-    Input(
-        "pd_terms",
-        "flag",
-        "Split PD response (176.39 + 176.42)",
-        default=False,
-        hint="Draw the PD step response as the proportional term r_1(t) (176.39) plus the "
-        "derivative term (176.42) that the zero adds (Figure 176.8).",
-    ),
-    # -- simulation ---------------------------------------------------------------------------
-    _number(
-        "V_max",
-        "V_max",
-        "V",
-        0.0,
-        1e6,
-        low_open=True,
-        default="12",
-        text=True,
-        exponents=(0, 3),
-        hint="Amplifier limit: the largest voltage it delivers.",
-    ),
-    _number(
-        "step",
-        "θ_d step",
-        "rad",
-        0.0,
-        1e3,
-        low_open=True,
-        default="1",
-        text=True,
-        exponents=(-2, 1),
-        hint="Size of the step command (motor angle).",
-    ),
-    Input(
-        "saturation",
-        "flag",
-        "Simulate saturation",
-        default=False,
-        hint="Clip e_m to ±V_max (and let a PID integrator wind up); the chapter ignores "
-        "saturation.",
-    ),
-    Input(
-        "anti_windup",
-        "flag",
-        "Anti-windup (PID)",
-        default=False,
-        hint="Hold the integrator while the amplifier is saturated and the error pushes "
-        "further into the limit (clamping).",
-    ),
-    # -- robot and arm (176.4-176.6) ----------------------------------------------------------
-    Input(
-        "robot",
-        "choice",
-        "Robot",
-        default="single_link",
-        hint="A catalogue robot by name (the choices depend on the studio).",
-    ),
-    _choice(
-        "arm_controller",
-        "Arm controller",
-        ARM_CHOICES["arm_controller"],
-        ARM_CHOICES["arm_controller"][0][1],
-        arm=True,
-    ),
-    _choice("ij_structure", "Joint loops", CONTROLLER_CHOICES, "PD", arm=True),
-    _choice(
-        "ct_mode",
-        "Computed-torque form",
-        ARM_CHOICES["ct_mode"],
-        ARM_CHOICES["ct_mode"][0][1],
-        arm=True,
-    ),
-    _number(
-        "payload_error_pct",
-        "Model error: payload",
-        "%",
-        -90.0,
-        200.0,
-        default=0.0,
-        step=1.0,
-        arm=True,
-    ),
-    _number(
-        "inertia_error_pct",
-        "Model error: all links",
-        "%",
-        -90.0,
-        200.0,
-        default=0.0,
-        step=1.0,
-        arm=True,
-    ),
-    _choice(
-        "cart_inverse",
-        "Jacobian inverse",
-        ARM_CHOICES["cart_inverse"],
-        ARM_CHOICES["cart_inverse"][0][1],
-        arm=True,
-    ),
-    _number("damping", "Damping λ", "", 0.0, 0.5, default=0.05, step=0.005, arm=True),
-    _choice(
-        "position_error",
-        "Position error",
-        ARM_CHOICES["position_error"],
-        ARM_CHOICES["position_error"][0][1],
-        arm=True,
-    ),
-    _number(
-        "arm_overshoot_pct", "Error dynamics M_p", "%", 0.5, 40.0, default=5.0, step=0.1, arm=True
-    ),
-    _number(
-        "arm_settling_time",
-        "Error dynamics t_s",
-        "s",
-        1e-3,
-        1e3,
-        default="0.2",
-        text=True,
-        exponents=(-2, 1),
-        arm=True,
-    ),
-    _number(
-        "gear_ratio",
-        "Gear ratio N",
-        "",
-        1.0,
-        1e5,
-        default="100",
-        text=True,
-        exponents=(0, 3),
-        arm=True,
-    ),
-    Input("saturate", "flag", "Saturate at effort limits", default=True, arm=True),
-    _choice(
-        "target_mode",
-        "Target",
-        ARM_CHOICES["target_mode"],
-        ARM_CHOICES["target_mode"][0][1],
-        arm=True,
-    ),
-    _choice("path", "Trajectory", ARM_CHOICES["path"], ARM_CHOICES["path"][0][1], arm=True),
-    _number("move_time", "Move time", "s", 0.2, 10.0, default=2.0, step=0.1, arm=True),
-    _number("speed", "Playback speed", "", 0.05, 2.0, default=1.0, step=0.05, arm=True),
+    _motor("K_b", "V s/rad", (-4, 1), "Back-EMF constant (volts per rad/s); equals K_t in SI "
+           "units."),
+    # -- specs (176.12-176.17) --------------------------------------------------------------
+    _num("overshoot_pct", "specs", "Overshoot M_p", "%", 0.0, 60.0, low_open=True, default=5.0,
+         step=0.1, field="overshoot",
+         hint="Largest allowed overshoot, in percent of the final value (176.13)."),
+    _text("settling_time", "specs", "t_s", "s", 1e-6, 1e6, (-3, 2), default="1",
+          hint="2 % settling time, read as t_s = 4/(ζ_d ω_nd) (176.14)."),
+    # -- controller (176.18-176.48) ---------------------------------------------------------
+    _pick("controller", "controller", "Structure", CONTROLLER_CHOICES, "PD"),
+    _pick("gain_mode", "controller", "Gains", _same("from specs", "manual")),
+    _num("d_ratio", "controller", "Extra pole d / (ζ_d ω_nd)", "", 0.5, 20.0, default=5.0,
+         step=0.1, field="extra pole ratio",
+         hint="PID: the third target pole sits at s = -d (176.48); the chapter's rule wants it "
+         "at least 3x further left than the dominant poles."),
+    _pick("p_match", "controller", "P matches", _same("w_nd (176.22)", "zeta_d")),
+    _text("Kp", "controller", "K_p", "V/rad", -1e12, 1e12, (-3, 4), default="1",
+          hint="Proportional gain."),
+    _text("Kd", "controller", "K_D", "V s/rad", -1e12, 1e12, (-4, 3), default="0",
+          hint="Derivative gain."),
+    _text("Ki", "controller", "K_I", "V/(rad s)", -1e12, 1e12, (-2, 6), default="0",
+          hint="Integral gain."),
+    _flag("pd_terms", "plots", "Show the PD response's two terms (176.39 + 176.42)", False,
+          hint="Draw the step response of a PD loop as the proportional term r_1(t) (176.39) plus "
+          "the derivative term the zero adds (176.42), as Figure 176.8 does."),
+    _flag("voltage_plots", "plots", "Show motor voltage and load disturbance", False,
+          hint="Add the motor command e_m(t) against the amplifier limit (176.11) and the "
+          "response to a step load torque below the step response."),
+    # -- simulation -------------------------------------------------------------------------
+    _text("V_max", "simulation", "V_max", "V", 0.0, 1e6, (0, 3), low_open=True, default="12",
+          hint="Amplifier limit: the largest voltage it delivers."),
+    _text("step", "simulation", "θ_d step", "rad", 0.0, 1e3, (-2, 1), low_open=True,
+          default="1", hint="Size of the step command (motor angle)."),
+    _flag("saturation", "simulation", "Simulate saturation", False,
+          hint="Clip e_m to ±V_max (and let a PID integrator wind up); the chapter ignores "
+          "saturation."),
+    _flag("anti_windup", "simulation", "Anti-windup (PID)", False,
+          hint="Hold the integrator while the amplifier is saturated and the error pushes "
+          "further into the limit (clamping)."),
+    # -- robot and arm (176.4-176.6) --------------------------------------------------------
+    Input("robot", "choice", "Robot", "robot", default="single_link",
+          hint="The robot in the 3D view: a catalogue robot by name (the studio's menu)."),
+    _pick("arm_controller", "arm", "Arm controller", ARM_CHOICES["arm_controller"],
+          field="arm controller"),
+    _pick("ij_structure", "arm", "Joint loops", CONTROLLER_CHOICES, "PD",
+          field="independent-joint structure"),
+    _pick("ct_mode", "arm", "Computed-torque form", ARM_CHOICES["ct_mode"],
+          field="computed-torque form"),
+    _num("payload_error_pct", "arm", "Model error: payload", "%", -90.0, 200.0, default=0.0,
+         step=1.0, field="payload error"),
+    _num("inertia_error_pct", "arm", "Model error: all links", "%", -90.0, 200.0, default=0.0,
+         step=1.0, field="inertia error"),
+    _pick("cart_inverse", "arm", "Jacobian inverse", ARM_CHOICES["cart_inverse"],
+          field="Jacobian inverse"),
+    _num("damping", "arm", "Damping λ", "", 0.0, 0.5, default=0.05, step=0.005),
+    _pick("position_error", "arm", "Position error", ARM_CHOICES["position_error"],
+          field="position error"),
+    _num("arm_overshoot_pct", "arm", "Error dynamics M_p", "%", 0.5, 40.0, default=5.0,
+         step=0.1, field="arm overshoot"),
+    _text("arm_settling_time", "arm", "Error dynamics t_s", "s", 1e-3, 1e3, (-2, 1),
+          default="0.2", field="arm settling time"),
+    _text("gear_ratio", "arm", "Gear ratio N", "", 1.0, 1e5, (0, 3), default="100",
+          field="gear ratio N"),
+    _flag("saturate", "arm", "Saturate at effort limits", True),
+    _pick("target_mode", "target", "Target", ARM_CHOICES["target_mode"], field="target mode"),
+    _pick("path", "target", "Trajectory", ARM_CHOICES["path"], field="path"),
+    _num("move_time", "target", "Move time", "s", 0.2, 10.0, default=2.0, step=0.1,
+         field="move time"),
+    _num("speed", "target", "Playback speed", "", 0.05, 2.0, default=1.0, step=0.05,
+         field="playback speed"),
     *(_target(i) for i in range(1, MAX_JOINTS + 1)),
 )
+# fmt: on
 
 INPUTS: Mapping[str, Input] = MappingProxyType({row.name: row for row in _ROWS})
 """Every studio input by name, in panel order."""
@@ -498,44 +366,52 @@ def target_key(j: int) -> str:
     return f"target_{j + 1}"
 
 
+def joint_of(name: str) -> int | None:
+    """Joint index (from 0) of a joint-target input name (``target_3`` -> 2), else None."""
+    head, _, tail = name.partition("_")
+    return int(tail) - 1 if head == "target" and tail.isdigit() else None
+
+
 def target_unit(robot: Robot, j: int) -> tuple[str, float]:
     """(unit shown, factor to SI) of joint j's target slider: degrees, or metres."""
     return ("m", 1.0) if robot.joint_kinds[j] == "prismatic" else ("°", math.pi / 180.0)
 
 
 def target_range(robot: Robot, j: int) -> tuple[float, float]:
-    """Slider range of joint j's target in slider units (its limits, or +/-180 degrees)."""
+    """Range of joint j's target in slider units (its URDF limits, or +/-180 degrees),
+    rounded to the slider's 4 decimals inward so that both ends are accepted."""
     _unit, f = target_unit(robot, j)
     lo, hi = float(robot.lower[j]), float(robot.upper[j])
     if not math.isfinite(lo) or not math.isfinite(hi):
         lo, hi = -math.pi, math.pi
-    return lo / f, hi / f
+    return math.ceil(lo / f * 1e4) / 1e4, math.floor(hi / f * 1e4) / 1e4
 
 
-def _refuse(row: Input, value: object, what: str) -> ParameterError:
-    shown = value
-    if isinstance(value, str) and len(value) > TEXT_LIMIT:
-        shown = value[:TEXT_LIMIT] + "…"
-    elif not isinstance(value, (str, int, float, bool, type(None))):
-        shown = f"a {type(value).__name__}"
-        return ParameterError(f"{row.name} must be {what} (got {shown})", row.name)
-    return ParameterError(f"{row.name} must be {what} (got {shown!r})", row.name)
+def _shown(value: object) -> str:
+    if isinstance(value, str):
+        return repr(value if len(value) <= TEXT_LIMIT else value[:TEXT_LIMIT] + "…")
+    if isinstance(value, (int, float, bool, type(None))):
+        return repr(value)
+    return f"a {type(value).__name__}"
 
 
-def check(name: str, value: object, *, robot: Robot | None = None, choices: tuple[str, ...] = ()):
+_TRUTH = {"true": True, "false": False, "on": True, "off": False, "yes": True, "no": False}
+
+
+def check(
+    name: str, value: object, *, robot: Robot | None = None, choices: tuple[str, ...] = ()
+) -> Any:
     """``value`` as input ``name`` accepts it, or :class:`ParameterError` naming the input.
 
     Numbers come back as floats (text is parsed with :func:`parse_number`), flags as bools
     (also "true"/"false", "on"/"off", "yes"/"no", 1/0), choices as their key. A joint
     target is checked against ``robot``'s limits when ``robot`` is given. ``choices``
-    replaces a choice's allowed keys when they depend on the studio (the ``robot`` menu).
-    Unknown names are refused too.
+    narrows a choice to the keys this studio offers (the ``robot`` menu). Unknown names are
+    refused too. The error's ``field`` is the input's name.
     """
-    row = INPUTS.get(name)
+    row = INPUTS.get(name) if isinstance(name, str) else None
     if row is None:
-        raise ParameterError(
-            f"unknown studio input {name!r}", name if isinstance(name, str) else None
-        )
+        raise ParameterError(f"unknown studio input {name!r}", None)
     if row.kind == "flag":
         if isinstance(value, bool):
             return value
@@ -543,50 +419,47 @@ def check(name: str, value: object, *, robot: Robot | None = None, choices: tupl
             return bool(value)
         if isinstance(value, str) and value.strip().lower() in _TRUTH:
             return _TRUTH[value.strip().lower()]
-        raise _refuse(row, value, "true or false")
+        raise ParameterError(f"{row.what} must be true or false (got {_shown(value)})", name)
     if row.kind == "choice":
-        allowed = choices or row.keys
-        if isinstance(value, str) and len(value) <= 4 * TEXT_LIMIT:
-            text = value.strip()
-            if not row.choices:
-                if text in allowed:
-                    return text
-            else:
-                for k, label in row.choices:
-                    if text in (k, label) and k in allowed:
-                        return k
-        shown = ", ".join(k for k in (row.keys or allowed) if k in allowed)
-        raise _refuse(row, value, f"one of {shown}" if shown else "one of the studio's choices")
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise _refuse(row, value, f"a finite number in {row.interval()}")
-    x = parse_number(value)
-    low, high, unit = row.low, row.high, row.unit
-    if robot is not None and name.startswith("target_"):
-        j = int(name.split("_")[1]) - 1
-        if j >= robot.nv:
-            raise ParameterError(
-                f"{name} is not an input of {robot.name!r} ({robot.nv} joints)", name
-            )
-        low, high = target_range(robot, j)
-        unit = target_unit(robot, j)[0]
-    return check_number(
-        name,
-        x,
-        unit=unit,
-        low=low,
-        high=high,
-        low_open=row.low_open,
-        high_open=row.high_open,
-    )
+        return _check_choice(row, value, choices)
+    what, unit, low, high = row.what, row.unit, row.low, row.high
+    j = joint_of(name)
+    if j is not None:
+        low = high = None
+        if robot is not None:
+            if j >= robot.nv:
+                raise ParameterError(
+                    f"{name!r} is not an input of {robot.name!r} ({robot.nv} joints)", name
+                )
+            what = f"target of joint {robot.joint_names[j]!r}"
+            unit = target_unit(robot, j)[0]
+            low, high = target_range(robot, j)
+    raw = value if isinstance(value, (int, float, str)) else _shown(value)
+    try:
+        return check_number(
+            what,
+            parse_number(raw),
+            unit=unit,
+            low=low,
+            high=high,
+            low_open=row.low_open,
+            high_open=row.high_open,
+        )
+    except ParameterError as exc:
+        raise ParameterError(str(exc), name) from None
 
 
-_TRUTH = {
-    "true": True,
-    "false": False,
-    "on": True,
-    "off": False,
-    "yes": True,
-    "no": False,
-    "1": True,
-    "0": False,
-}
+def _check_choice(row: Input, value: object, choices: tuple[str, ...]) -> str:
+    allowed = choices or row.keys
+    if isinstance(value, str) and len(value) <= 4 * TEXT_LIMIT:
+        text = value.strip()
+        for k, label in row.choices or tuple((c, c) for c in allowed):
+            if text in (k, label) and k in allowed:
+                return k
+    if row.choices and row.labels != row.keys:
+        listed = "one of: " + ", ".join(lab for k, lab in row.choices if k in allowed)
+    elif allowed:
+        listed = "one of " + ", ".join(allowed)
+    else:
+        listed = "one of the studio's choices"
+    raise ParameterError(f"{row.what} must be {listed} (got {_shown(value)})", row.name)

@@ -11,16 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import robolab as rl
-from robolab.app.arm_model import (
-    ARM_CONTROLLERS,
-    PATHS,
-    arm_defaults,
-    arm_key,
-    build_reference,
-    compute_arm,
-    inverse_kinematics,
-    robot_by_name,
-)
+from robolab.app.arm_plan import arm_defaults, arm_key, build_reference, robot_by_name
+from robolab.app.arm_preview import compute_arm
 from robolab.app.model import DEFAULTS, compute
 from robolab.arm import (
     Cartesian,
@@ -36,8 +28,13 @@ from robolab.arm import (
     catalogue,
     ee_path,
     ee_pose,
+    inverse_kinematics,
     simulate,
 )
+from robolab.inputs import ARM_CHOICES
+
+ARM_CONTROLLERS = ARM_CHOICES["arm_controller"]
+PATHS = ARM_CHOICES["path"]
 
 ARMS = tuple(i.name for i in catalogue() if i.name != "single_link")
 SPEC = rl.Spec(overshoot=0.05, settling_time=0.2)
@@ -202,22 +199,22 @@ BAD: list[tuple[dict[str, Any], str, str]] = [
     (
         {"arm_settling_time": "-1"},
         "arm",
-        "arm settling time must be a finite number in (0, 1000] s (got -1)",
+        "arm settling time must be a finite number in [0.001, 1000] s (got -1)",
     ),
     (
         {"arm_overshoot_pct": math.nan},
         "arm",
-        "arm overshoot must be a finite number in (0, 100) % (got nan)",
+        "arm overshoot must be a finite number in [0.5, 40] % (got nan)",
     ),
     (
         {"damping": -0.1, "arm_controller": "cartesian"},
         "arm",
-        "damping must be a finite number in [0, 10] (got -0.1)",
+        "damping must be a finite number in [0, 0.5] (got -0.1)",
     ),
     (
         {"payload_error_pct": -150, "arm_controller": "computed_torque"},
         "arm",
-        "payload error must be a finite number in (-100, 1000] % (got -150)",
+        "payload error must be a finite number in [-90, 200] % (got -150)",
     ),
     (
         {"arm_controller": "fuzzy"},
@@ -230,8 +227,12 @@ BAD: list[tuple[dict[str, Any], str, str]] = [
         "target",
         "target of joint 'elbow' must be a finite number in [-160.428, 160.428] ° (got 200)",
     ),
-    ({"move_time": 0.0}, "target", "move time must be a finite number in (0, 60] s (got 0)"),
-    ({"speed": math.inf}, "target", "playback speed must be a finite number in (0, 10] (got inf)"),
+    ({"move_time": 0.0}, "target", "move time must be a finite number in [0.2, 10] s (got 0)"),
+    (
+        {"speed": math.inf},
+        "target",
+        "playback speed must be a finite number in [0.05, 2] (got inf)",
+    ),
     (
         {"target_mode": "gizmo", "gizmo_position": (math.nan, 0.0, 0.0)},
         "target",

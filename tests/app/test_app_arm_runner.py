@@ -15,7 +15,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from robolab.app.arm_model import arm_defaults, compute_arm, robot_by_name
+from robolab.app.arm_plan import arm_defaults, robot_by_name
+from robolab.app.arm_preview import compute_arm
 from robolab.app.arm_runner import ArmRunner, Tick
 
 

@@ -18,10 +18,13 @@ import numpy as np
 import pytest
 import viser
 
-from robolab.app.arm_model import PATHS, build_reference, robot_by_name
+from robolab.app.arm_plan import build_reference, robot_by_name
 from robolab.app.scene import ArmScene, RobotView, _JointPoser
 from robolab.app.session import Session
 from robolab.arm import ee_pose, simulate
+from robolab.inputs import ARM_CHOICES
+
+PATHS = ARM_CHOICES["path"]
 
 
 def make(server: viser.ViserServer, robot: str = "planar_2r", name: str = "arm") -> Session:
@@ -43,8 +46,8 @@ def session(server: viser.ViserServer) -> Iterator[Session]:
 
 def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> None:
     """Arm folders visible, single-joint Play hidden, chart holds the preview, status ready."""
-    p, ap = session.panels, session.arm_panels
-    assert session.arm and ap is not None and session.runner is not None
+    p, ap = session.panels, session.pane("arm").widgets
+    assert session.arm and ap is not None and session.pane("arm").runner is not None
     assert p.arm_folder.visible and p.motion_folder.visible and not p.play.visible
     f = session.last_frame
     assert f is not None and f.ok and f.arm is not None and f.arm.ok
@@ -62,18 +65,20 @@ def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> No
 
 def test_play_animates_the_arm_and_pause_stops_it(session: Session) -> None:
     """Play: frames are pushed and the joint frames move; Pause: the pose stays."""
-    r, view = session.runner, session.robot
+    r, view = session.pane("arm").runner, session.pane("scene").robot
     assert r is not None and view is not None and view.fast
     before = view.frame_poses()
-    session.on_arm_play()
-    assert r.playing and session.arm_panels.play.label == "Pause"
+    session.pane("arm").on_play()
+    assert r.playing and session.pane("arm").widgets.play.label == "Pause"
     assert r.wait_frames(20, 60)
     assert r.wait_time(0.5, 60)
     moved = view.frame_poses()
     assert not np.allclose(moved, before)
-    assert session.arm_panels.chart.data[0][0] == 0.0  # the live chart replaced the preview
-    session.on_arm_play()
-    assert not r.playing and session.arm_panels.play.label == "Play"
+    assert (
+        session.pane("arm").widgets.chart.data[0][0] == 0.0
+    )  # the live chart replaced the preview
+    session.pane("arm").on_play()
+    assert not r.playing and session.pane("arm").widgets.play.label == "Play"
     t = r.t
     n = r.frames
     r.submit(r.plan)  # wake the thread once more: a paused arm does not advance
@@ -95,15 +100,15 @@ def test_reset_then_play_runs_exactly_the_preview(session: Session, settings: di
     """The live 1 kHz run after Reset reproduces simulate() of the plan, sample for sample."""
     session.apply({**settings, "speed": 2.0})
     assert session.wait_settled(120)
-    r = session.runner
+    r = session.pane("arm").runner
     plan = r.plan
-    session.on_arm_reset()
+    session.pane("arm").on_reset()
     assert r.idle(30)
-    session.on_arm_play()
+    session.pane("arm").on_play()
     assert r.wait_time(1.2, 120)
-    session.on_arm_play()
+    session.pane("arm").on_play()
     assert r.idle(30)  # the frame after Pause shows the whole chart
-    t, *cols = session.arm_panels.chart.data
+    t, *cols = session.pane("arm").widgets.chart.data
     traj = simulate(
         plan.robot,
         plan.controller,
@@ -121,51 +126,51 @@ def test_reset_then_play_runs_exactly_the_preview(session: Session, settings: di
 
 def test_controller_switch_while_playing_changes_the_chart_series(session: Session) -> None:
     """Joint errors -> Cartesian errors e_x, e_z while the arm runs; no internal error."""
-    r = session.runner
-    session.on_arm_play()
+    r = session.pane("arm").runner
+    session.pane("arm").on_play()
     assert r.wait_frames(5, 60)
     session.panels.inputs["arm_controller"].value = "Cartesian"
     assert session.wait_settled(120)
-    assert session.arm_panels.inputs["cart_inverse"].visible
-    assert not session.arm_panels.inputs["ij_structure"].visible
+    assert session.pane("arm").widgets.inputs["cart_inverse"].visible
+    assert not session.pane("arm").widgets.inputs["ij_structure"].visible
     n = r.frames
     assert r.wait_frames(n + 10, 60)
-    assert session.arm_panels.chart_labels == ("e_x [mm]", "e_z [mm]")
-    assert len(session.arm_panels.chart.data) == 3
+    assert session.pane("arm").widgets.chart_labels == ("e_x [mm]", "e_z [mm]")
+    assert len(session.pane("arm").widgets.chart.data) == 3
     assert r.plan.kind == "cartesian"
-    session.on_arm_play()
+    session.pane("arm").on_play()
     assert session.internal_errors == [] and r.internal_errors == []
 
 
 def test_joint_sliders_set_the_goal(session: Session) -> None:
     """Moving the elbow slider to 45 degrees gives that joint target and its FK goal."""
-    session.arm_panels.inputs["target_2"].value = 45.0
+    session.pane("arm").widgets.inputs["target_2"].value = 45.0
     assert session.wait_settled(120)
-    plan = session.runner.plan
+    plan = session.pane("arm").runner.plan
     assert np.degrees(plan.theta_goal) == pytest.approx([60.0, 45.0])
     assert plan.p_goal == pytest.approx(ee_pose(plan.robot, plan.theta_goal).translation)
-    assert session.arm_scene.goal.position == pytest.approx(plan.p_goal)
+    assert session.pane("arm").scene.goal.position == pytest.approx(plan.p_goal)
 
 
 def test_gizmo_target_goes_through_inverse_kinematics(session: Session) -> None:
     """Gizmo mode: a dragged point becomes a joint goal whose FK is that point (sliders too)."""
     session.panels.inputs["target_mode"].value = "3D gizmo (end effector)"
     assert session.wait_settled(120)
-    assert session.arm_scene.gizmo.visible
-    assert session.arm_panels.inputs["target_1"].disabled
+    assert session.pane("arm").scene.gizmo.visible
+    assert session.pane("arm").widgets.inputs["target_1"].disabled
     robot = session.robot_model
     goal = ee_pose(robot, np.radians([0.0, 90.0])).translation
-    session.on_gizmo(goal, (1.0, 0.0, 0.0, 0.0))  # what the gizmo's on_update calls
+    session.pane("arm").on_gizmo(goal, (1.0, 0.0, 0.0, 0.0))  # what the gizmo's on_update calls
     assert session.wait_settled(120)
-    plan = session.runner.plan
+    plan = session.pane("arm").runner.plan
     assert plan.p_goal == pytest.approx(goal)
     assert ee_pose(robot, plan.theta_goal).translation == pytest.approx(goal, abs=1e-6)
-    shown = [session.arm_panels.inputs[f"target_{j}"].value for j in (1, 2)]
+    shown = [session.pane("arm").widgets.inputs[f"target_{j}"].value for j in (1, 2)]
     assert shown == pytest.approx(np.degrees(plan.theta_goal), abs=1e-3)
     # Back to sliders: they keep the inverse kinematics' joint target.
     session.panels.inputs["target_mode"].value = "joint sliders"
     assert session.wait_settled(120)
-    assert np.degrees(session.runner.plan.theta_goal) == pytest.approx(shown, abs=1e-3)
+    assert np.degrees(session.pane("arm").runner.plan.theta_goal) == pytest.approx(shown, abs=1e-3)
     assert session.internal_errors == []
 
 
@@ -176,13 +181,13 @@ BAD = [
         "arm_settling_time",
         "-2",
         "arm",
-        "arm settling time must be a finite number in (0, 1000] s (got -2)",
+        "arm settling time must be a finite number in [0.001, 1000] s (got -2)",
     ),
     (
         "arm_settling_time",
         "<b>x</b>",
         "arm",
-        "arm settling time must be a finite number in (0, 1000] s (got '&lt;b&gt;x&lt;/b&gt;')",
+        "arm settling time must be a finite number in [0.001, 1000] s (got '&lt;b&gt;x&lt;/b&gt;')",
     ),
 ]
 
@@ -192,16 +197,16 @@ def test_bad_text_shows_a_message_and_keeps_the_plan(
     session: Session, key: str, text: str, panel: str, message: str
 ) -> None:
     """A bad arm text: the exact message in its panel, the live arm keeps its last plan."""
-    plan = session.runner.plan
+    plan = session.pane("arm").runner.plan
     session.panels.fields[key].text.value = text
     assert session.wait_settled(120)
     msg = session.panels.messages[panel]
     assert msg.visible and msg.content == f"⚠ {message}"
-    assert session.runner.plan is plan
+    assert session.pane("arm").runner.plan is plan
     assert 'data-state="error"' in session.panels.status.content
     session.panels.fields[key].text.value = "0.3" if key == "arm_settling_time" else "50"
     assert session.wait_settled(120)
-    assert not msg.visible and session.runner.plan is not plan
+    assert not msg.visible and session.pane("arm").runner.plan is not plan
     assert session.internal_errors == []
 
 
@@ -209,7 +214,7 @@ def test_bad_text_shows_a_message_and_keeps_the_plan(
 def test_sliders_fed_bad_numbers_never_break(session: Session, bad: float) -> None:
     """Every arm slider and joint target fed NaN, inf or huge: messages only, no bug."""
     session.apply({"arm_controller": "cartesian", "cart_inverse": "dls"})  # reads them all
-    ap = session.arm_panels
+    ap = session.pane("arm").widgets
     for key in ("damping", "payload_error_pct", "move_time", "speed", "target_1", "target_2"):
         ap.inputs[key].value = bad
         assert session.wait_settled(120)
@@ -237,10 +242,10 @@ def test_divergence_stops_the_animation_with_a_message_and_reset_recovers(
     )
     assert session.wait_settled(120)
     assert 'data-state="error"' in session.panels.status.content  # the preview diverged
-    r = session.runner
-    session.on_arm_reset()
+    r = session.pane("arm").runner
+    session.pane("arm").on_reset()
     assert r.idle(30)
-    session.on_arm_play()
+    session.pane("arm").on_play()
     assert r.wait_time(5.0, 60)  # returns when the run stopped
     assert not r.playing
     assert r.failure.startswith("simulation diverged at t = ")
@@ -248,13 +253,13 @@ def test_divergence_stops_the_animation_with_a_message_and_reset_recovers(
     assert r.wait_frames(n, 5)
     msg = session.panels.messages["target"]
     assert msg.visible and "simulation diverged" in msg.content
-    assert session.arm_panels.play.disabled
+    assert session.pane("arm").widgets.play.disabled
     assert not r.play()  # refused until Reset
     session.apply({"arm_settling_time": 0.2, "saturate": True})
     assert session.wait_settled(120)
-    session.on_arm_reset()
+    session.pane("arm").on_reset()
     assert r.idle(30) and r.failure == ""
-    assert not session.arm_panels.play.disabled
+    assert not session.pane("arm").widgets.play.disabled
     assert r.play() and r.wait_time(0.2, 60)
     r.pause()
     assert session.internal_errors == [] and r.internal_errors == []
@@ -266,7 +271,7 @@ def test_robot_dropdown_switches_robots_and_modes(session: Session) -> None:
     assert p.robot_choice.options[:3] == ("single_link", "planar_2r", "panda")
     p.robot_choice.value = "panda"
     assert session.wait_settled(120)
-    ap = session.arm_panels
+    ap = session.pane("arm").widgets
     assert session.robot_model.name == "panda" and ap.robot.name == "panda"
     assert [k for k in ap.inputs if k.startswith("target_") and k[7:].isdigit()] == [
         f"target_{j}" for j in range(1, 8)
@@ -275,12 +280,16 @@ def test_robot_dropdown_switches_robots_and_modes(session: Session) -> None:
     assert "target_8" not in session.values()
     p.robot_choice.value = "single_link"
     assert session.wait_settled(120)
-    assert not session.arm and session.arm_panels is None and session.runner is None
-    assert session.player is not None and p.play.visible and not p.arm_folder.visible
+    assert (
+        not session.arm
+        and session.pane("arm").widgets is None
+        and session.pane("arm").runner is None
+    )
+    assert session.pane("scene").player is not None and p.play.visible and not p.arm_folder.visible
     assert "target_1" not in p.inputs
-    session.on_play()
-    assert session.player.playing
-    session.on_play()
+    session.pane("scene").on_play()
+    assert session.pane("scene").player.playing
+    session.pane("scene").on_play()
     assert session.internal_errors == []
 
 
@@ -301,16 +310,16 @@ def test_two_sessions_are_independent(server: viser.ViserServer) -> None:
     a = make(server, name="a")
     b = make(other, name="b")
     try:
-        assert a.runner is not b.runner and a.worker is not b.worker
-        b_poses = b.robot.frame_poses()
-        a.on_arm_play()
-        assert a.runner.wait_frames(15, 60)
-        a.arm_panels.inputs["target_1"].value = 10.0
+        assert a.pane("arm").runner is not b.pane("arm").runner and a.worker is not b.worker
+        b_poses = b.pane("scene").robot.frame_poses()
+        a.pane("arm").on_play()
+        assert a.pane("arm").runner.wait_frames(15, 60)
+        a.pane("arm").widgets.inputs["target_1"].value = 10.0
         assert a.wait_settled(120)
-        assert b.runner.frames < 3 and not b.runner.playing
-        assert np.array_equal(b.robot.frame_poses(), b_poses)
-        assert b.runner.plan.theta_goal[0] == pytest.approx(math.radians(60.0))
-        a.on_arm_play()
+        assert b.pane("arm").runner.frames < 3 and not b.pane("arm").runner.playing
+        assert np.array_equal(b.pane("scene").robot.frame_poses(), b_poses)
+        assert b.pane("arm").runner.plan.theta_goal[0] == pytest.approx(math.radians(60.0))
+        a.pane("arm").on_play()
     finally:
         a.close()
         b.close()
@@ -320,7 +329,7 @@ def test_two_sessions_are_independent(server: viser.ViserServer) -> None:
 
 def test_a_burst_of_target_events_ends_on_the_final_value(session: Session) -> None:
     """60 shoulder values from 6 threads: the plan in force has the slider's final value."""
-    handle = session.arm_panels.inputs["target_1"]
+    handle = session.pane("arm").widgets.inputs["target_1"]
     barrier = threading.Barrier(6)
 
     def drag(k: int) -> None:
@@ -336,7 +345,7 @@ def test_a_burst_of_target_events_ends_on_the_final_value(session: Session) -> N
     assert session.wait_settled(120)
     final = handle.value
     assert session.values()["target_1"] == final
-    assert math.degrees(session.runner.plan.theta_goal[0]) == pytest.approx(final)
+    assert math.degrees(session.pane("arm").runner.plan.theta_goal[0]) == pytest.approx(final)
     assert session.internal_errors == []
 
 
@@ -345,19 +354,19 @@ def test_every_path_draws_a_desired_path(session: Session, path: str) -> None:
     """Each trajectory kind draws the planned end-effector path in the scene."""
     session.panels.inputs["path"].value = path
     assert session.wait_settled(120)
-    d = session.arm_scene.desired
+    d = session.pane("arm").scene.desired
     assert d.visible and d.points.shape[1:] == (2, 3) and d.points.shape[0] >= 1
     assert session.internal_errors == []
 
 
 def test_close_stops_both_threads(session: Session) -> None:
     """close() ends the worker and the arm runner; later events are ignored."""
-    r = session.runner
-    session.on_arm_play()
+    r = session.pane("arm").runner
+    session.pane("arm").on_play()
     assert r.wait_frames(3, 60)
     session.close()
     assert not session.worker.alive and not r.alive
-    session.arm_panels.inputs["target_1"].value = 0.0
+    session.pane("arm").widgets.inputs["target_1"].value = 0.0
     assert session.values()["target_1"] != 0.0
     assert session.internal_errors == []
 
@@ -391,9 +400,9 @@ def test_single_link_keeps_the_single_joint_studio(server: viser.ViserServer) ->
     s = Session(server, robot=robot_by_name("single_link"), name="one")
     try:
         assert s.wait_settled(120)
-        assert not s.arm and s.arm_panels is None and s.runner is None
+        assert not s.arm and s.pane("arm").widgets is None and s.pane("arm").runner is None
         assert not s.panels.arm_folder.visible and s.panels.play.visible
-        assert s.last_frame.arm is None and s.player is not None
+        assert s.last_frame.arm is None and s.pane("scene").player is not None
         assert s.internal_errors == []
     finally:
         s.close()
@@ -413,8 +422,8 @@ def test_design_tab_shows_a_joints_single_joint_design(session: Session) -> None
     """Choosing a joint loads its plant: the Design tab's gains are that joint's arm gains."""
     from robolab.arm import IndependentJoint, motor_for_joint
 
-    plan = session.runner.plan
-    session.arm_panels.design_joint.value = "elbow"
+    plan = session.pane("arm").runner.plan
+    session.pane("arm").widgets.design_joint.value = "elbow"
     assert session.wait_settled(120)
     f = session.last_frame
     assert f.ok and f.motor is not None and f.gains is not None
@@ -470,19 +479,19 @@ def test_gizmo_fed_bad_poses_gives_a_message(session: Session, position: Any, wx
     """A gizmo pose with NaN, 1e9 m, text, a zero quaternion or 2 numbers: target message."""
     session.panels.inputs["target_mode"].value = "3D gizmo (end effector)"
     assert session.wait_settled(120)
-    plan = session.runner.plan
-    session.on_gizmo(position, wxyz)
+    plan = session.pane("arm").runner.plan
+    session.pane("arm").on_gizmo(position, wxyz)
     assert session.wait_settled(120)
     msg = session.panels.messages["target"]
     assert msg.visible and msg.content.startswith("⚠ gizmo ")
-    assert session.runner.plan is plan
+    assert session.pane("arm").runner.plan is plan
     assert session.internal_errors == []
 
 
 def test_a_real_websocket_client_gets_its_own_live_arm() -> None:
     """A real viser websocket client gets a session, receives its arm's frames, frees it."""
     from robolab.app import Studio
-    from robolab.app.bench_arm import HeadlessClient
+    from robolab.tools.bench_arm_studio import HeadlessClient
 
     studio = Studio(host="127.0.0.1", port=0, robot="planar_2r")
     try:
@@ -490,15 +499,15 @@ def test_a_real_websocket_client_gets_its_own_live_arm() -> None:
         (s,) = studio.wait_sessions(1, 120)
         assert s.wait_settled(120) and s.arm
         m0, b0 = client.counts()
-        s.on_arm_play()
-        assert s.runner.wait_frames(30, 60)
-        s.runner.pause()
-        assert s.runner.idle(30)
+        s.pane("arm").on_play()
+        assert s.pane("arm").runner.wait_frames(30, 60)
+        s.pane("arm").runner.pause()
+        assert s.pane("arm").runner.idle(30)
         m1, b1 = client.counts()
         assert m1 > m0 and b1 > b0
         client.close()
         assert studio.wait_no_sessions(60)
-        runner = s.runner
+        runner = s.pane("arm").runner
         runner._thread.join(30)  # the studio closes the session right after removing it
         assert s.closed and not runner.alive
         assert s.internal_errors == []
@@ -507,8 +516,8 @@ def test_a_real_websocket_client_gets_its_own_live_arm() -> None:
 
 
 def test_benchmark_prints_its_figures(capsys: pytest.CaptureFixture[str]) -> None:
-    """python -m robolab.app.bench_arm runs and prints the baseline and one session line."""
-    from robolab.app.bench_arm import main
+    """The live-arm benchmark runs and prints the baseline and one session line."""
+    from robolab.tools.bench_arm_studio import main
 
     assert main(["--robot", "planar_2r", "--sessions", "1", "--seconds", "0.5"]) == 0
     out = capsys.readouterr().out

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 import viser
 
-from robolab.app.arm_model import canonical
-from robolab.app.lesson_panel import NO_LESSON
+from robolab.app.panes.lesson import NO_LESSON
 from robolab.app.session import Session
+from robolab.inputs import canonical
 from robolab.lessons import find_lesson, load_lessons
 
 LESSONS = load_lessons()
@@ -25,7 +25,7 @@ def test_every_step_solution_passes_its_check(server: viser.ViserServer, lesson_
     lesson = find_lesson(lesson_id, LESSONS)
     s = Session(server, robot=None, name=lesson_id, lessons=LESSONS, lesson=lesson)
     try:
-        pane = s.lesson_pane
+        pane = s.pane("lesson")
         assert pane is not None and pane.lesson is lesson
         for i, step in enumerate(lesson.steps):
             pane.go(i)
@@ -52,7 +52,7 @@ def test_choosing_no_lesson_closes_the_pane(server: viser.ViserServer) -> None:
     """The dropdown's first entry closes the lesson; picking one opens its first step."""
     s = Session(server, robot=None, lessons=LESSONS)
     try:
-        pane = s.lesson_pane
+        pane = s.pane("lesson")
         assert pane is not None and pane.lesson is None
         pane.choose.value = LESSONS[0].title
         assert pane.lesson is LESSONS[0] and pane.step == 0

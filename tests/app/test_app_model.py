@@ -90,14 +90,14 @@ def test_pid_extra_pole_is_the_ratio_times_sigma() -> None:
             "settling_time",
             "0",
             "specs",
-            "settling_time must be a finite number in (0, 1e+06] s (got 0)",
+            "settling_time must be a finite number in [1e-06, 1e+06] s (got 0)",
         ),
-        ("overshoot_pct", 0.0, "specs", "overshoot must be a finite number in (0, 100) % (got 0)"),
+        ("overshoot_pct", 0.0, "specs", "overshoot must be a finite number in (0, 60] % (got 0)"),
         (
             "overshoot_pct",
             math.nan,
             "specs",
-            "overshoot must be a finite number in (0, 100) % (got nan)",
+            "overshoot must be a finite number in (0, 60] % (got nan)",
         ),
         ("V_max", "-12", "simulation", "V_max must be a finite number in (0, 1e+06] V (got -12)"),
         ("step", "", "simulation", "step must be a finite number in (0, 1000] rad (got '')"),
@@ -121,7 +121,7 @@ def test_bad_manual_gain_and_bad_extra_pole_ratio() -> None:
     }
     f = compute(values(controller="PID", d_ratio=math.nan))
     assert f.errors == {
-        "controller": "extra pole ratio must be a finite number in (0, 1e+06] (got nan)"
+        "controller": "extra pole ratio must be a finite number in [0.5, 20] (got nan)"
     }
 
 

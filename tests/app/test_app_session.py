@@ -39,12 +39,18 @@ def step_data(s: Session) -> tuple[np.ndarray, ...]:
 
 
 def test_first_frame_fills_plots_readouts_and_status(session: Session) -> None:
-    """After connecting, the locus, step, voltage and disturbance plots and readouts are set."""
+    """After connecting, the locus, step plot and readouts are set; voltage and disturbance
+    once shown."""
     p = session.panels
     assert session.frames >= 1 and session.internal_errors == []
     traces = p.locus.figure["data"]
     assert any(t["name"] == "locus branches" for t in traces)
     assert step_data(session)[0].size > 50
+    # The voltage and disturbance charts are hidden: nothing sent until the student asks.
+    assert p.voltage.data[0].size == 2 and not p.voltage.visible and not p.disturbance.visible
+    p.inputs["voltage_plots"].value = True
+    assert session.wait_settled(60)
+    assert p.voltage.visible and p.disturbance.visible
     assert p.voltage.data[0].size > 50 and p.disturbance.data[0].size > 50
     assert "T_m" in p.motor_readout.content and "ζ_d" in p.spec_readout.content
     assert "overshoot" in p.result.content
@@ -89,7 +95,7 @@ BAD = [
         "settling_time",
         "-1",
         "specs",
-        "settling_time must be a finite number in (0, 1e+06] s (got -1)",
+        "settling_time must be a finite number in [1e-06, 1e+06] s (got -1)",
     ),
     ("V_max", "0", "simulation", "V_max must be a finite number in (0, 1e+06] V (got 0)"),
 ]
@@ -126,7 +132,7 @@ def test_bad_overshoot_slider_values_are_refused(session: Session, bad: float) -
     assert session.wait_settled(60)
     msg = session.panels.messages["specs"]
     assert msg.visible and msg.content.startswith(
-        "⚠ overshoot must be a finite number in (0, 100) %"
+        "⚠ overshoot must be a finite number in (0, 60] %"
     )
     assert step_data(session) is before
     assert session.internal_errors == []
@@ -262,12 +268,12 @@ def test_close_stops_the_worker_thread(session: Session) -> None:
 
 def test_play_runs_and_pauses_the_arm(session: Session) -> None:
     """Play starts the animation thread, a second click pauses it."""
-    assert session.player is not None
-    session.on_play()
-    assert session.player.playing
+    assert session.pane("scene").player is not None
+    session.pane("scene").on_play()
+    assert session.pane("scene").player.playing
     assert session.panels.play.label == "Pause"
-    session.on_play()
-    assert not session.player.playing
+    session.pane("scene").on_play()
+    assert not session.pane("scene").player.playing
     assert session.panels.play.label == "Play step response"
 
 
@@ -285,14 +291,21 @@ def test_handlers_survive_any_value(session: Session) -> None:
     assert not any(m.visible for m in session.panels.messages.values())
 
 
-def test_every_studio_input_is_settable_by_lessons() -> None:
+def test_every_studio_input_is_settable_by_lessons(server: viser.ViserServer) -> None:
     """Session.apply and lesson set blocks accept the same keys: every panel input."""
-    from robolab.app import session as S
-    from robolab.app.arm_model import ARM_INPUTS
+    from robolab.app.arm_plan import robot_by_name
+    from robolab.inputs import MAX_JOINTS, target_key
     from robolab.lessons import SETTABLE
 
-    inputs = set(S._LOG_FIELDS + S._PLAIN_INPUTS + ARM_INPUTS) | {"preset", "robot"}
-    assert inputs == set(SETTABLE)
+    shown: set[str] = {"robot"}
+    for robot in ("single_link", "planar_2r"):
+        s = Session(server, robot=robot_by_name(robot), name=robot)
+        try:
+            shown |= set(s.panels.fields) | set(s.panels.inputs)
+        finally:
+            s.close()
+    shown |= {target_key(j) for j in range(MAX_JOINTS)}  # planar_2r shows two of them
+    assert shown == set(SETTABLE)
 
 
 def test_apply_sets_anti_windup(session: Session) -> None:

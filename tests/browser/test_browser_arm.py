@@ -108,9 +108,9 @@ def test_planar_arm_renders_plays_and_switches_controller(
     # the pause to be applied and its last frame pushed, then for the page to show that frame
     # (the live readout's time; messages reach a tab in order, so every pose before it has
     # been applied too). Only then does "standing still" mean something.
-    assert wait_until(lambda: not session.runner.playing)
-    assert session.runner.wait_paused(60)
-    t_paused = f"t = {session.runner.t:.2f} s"
+    assert wait_until(lambda: not session.pane("arm").runner.playing)
+    assert session.pane("arm").runner.wait_paused(60)
+    t_paused = f"t = {session.pane('arm').runner.t:.2f} s"
     page.get_by_text(t_paused, exact=False).first.wait_for(timeout=60_000)
     q_paused = page.evaluate(NODE_QUAT_JS, link)
     page.wait_for_timeout(500)
@@ -118,12 +118,12 @@ def test_planar_arm_renders_plays_and_switches_controller(
     choose(page, "Arm controller", "Computed torque")
     assert wait_until(lambda: session.values()["arm_controller"] == "Computed torque")
     assert session.wait_settled(120)
-    assert session.runner.plan.kind == "computed_torque"
+    assert session.pane("arm").runner.plan.kind == "computed_torque"
     page.get_by_text("Computed torque, inverse dynamics", exact=False).first.wait_for(
         timeout=60_000
     )
     assert page.get_by_label("Computed-torque form").first.is_visible()
-    assert session.internal_errors == [] and session.runner.internal_errors == []
+    assert session.internal_errors == [] and session.pane("arm").runner.internal_errors == []
 
 
 def test_panda_renders_and_animates(make_studio: Any, ready_page: Any) -> None:
@@ -138,7 +138,7 @@ def test_panda_renders_and_animates(make_studio: Any, ready_page: Any) -> None:
     )
     link = min((n for n in names if n.endswith("panda_link2")), key=len)
     q0 = page.evaluate(NODE_QUAT_JS, link)
-    session.on_arm_play()
+    session.pane("arm").on_play()
     page.wait_for_function(
         "([n, q0]) => { const o = window.__viserMutable.nodeRefFromName[n].quaternion;"
         " return Math.abs(o.w - q0[0]) + Math.abs(o.x - q0[1]) + Math.abs(o.y - q0[2])"
@@ -146,8 +146,8 @@ def test_panda_renders_and_animates(make_studio: Any, ready_page: Any) -> None:
         arg=[link, q0],
         timeout=60_000,
     )
-    session.runner.pause()
-    assert session.internal_errors == [] and session.runner.internal_errors == []
+    session.pane("arm").runner.pause()
+    assert session.internal_errors == [] and session.pane("arm").runner.internal_errors == []
 
 
 def test_robot_menu_switches_to_another_robot(make_studio: Any, ready_page: Any) -> None:

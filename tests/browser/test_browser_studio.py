@@ -6,7 +6,7 @@ from typing import Any
 
 import pytest
 
-from robolab.app.panels import STATUS_ID
+from robolab.app.format import STATUS_ID
 
 pytestmark = pytest.mark.browser
 

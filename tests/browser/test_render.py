@@ -10,6 +10,7 @@ import math
 from collections.abc import Iterator
 from typing import Any
 
+import numpy as np
 import pytest
 
 from robolab.arm import catalogue
@@ -63,13 +64,18 @@ def check_plots_match_session(page: Any, session: Any) -> None:
         }"""
     )
     assert step is not None, "no step-response chart in the page"
-    expected = frame.step.data
-    assert len(step) == len(expected)
-    assert len(step[0]) == len(expected[0]) > 50
-    # Series 2 is the response: the page holds the numbers the session computed.
+    # The chart goes on the wire in its compact form (robolab.app.wire: float32, samples
+    # kept where the curve bends): the page holds exactly what the session sent ...
+    sent_step = session.panels.step.data
+    assert len(step) == len(sent_step) == len(frame.step.data)
+    assert len(step[0]) == len(sent_step[0]) > 50
     response = finite(step[2])
-    assert len(response) == len(expected[0])
-    assert response == pytest.approx([float(v) for v in expected[2]], rel=1e-9, abs=1e-12)
+    assert len(response) == len(sent_step[0])
+    assert response == [float(v) for v in sent_step[2]]
+    # ... and that is the response the session computed, to float32 precision.
+    t_full, y_full = frame.step.data[0], frame.step.data[2]
+    t_sent = np.asarray(sent_step[0], dtype=float)
+    assert np.interp(t_sent, t_full, y_full) == pytest.approx(response, rel=1e-6, abs=1e-6)
     assert max(response) > 0.5  # it rises towards the set point
 
 
@@ -132,7 +138,9 @@ def test_studio_renders_each_catalogue_robot(make_studio: Any, ready_page: Any, 
     """Per catalogue robot: the panels, non-empty plots and the robot in the 3D canvas."""
     studio = make_studio(robot)
     page, session = ready_page(studio)
-    assert session.robot is not None and session.robot.robot.name == robot
+    assert (
+        session.pane("scene").robot is not None and session.pane("scene").robot.robot.name == robot
+    )
     for title in ("Motor", "Specs", "Controller", "3D arm"):
         assert page.get_by_text(title, exact=True).first.is_visible(), title
     check_plots_match_session(page, session)

@@ -160,12 +160,15 @@ def arm_session() -> Iterator[Session]:
 @pytest.mark.parametrize(
     ("values", "message"),
     [
-        ({"overshoot_pct": "80"}, "overshoot_pct must be in [0, 60] (got '80')"),
-        ({"overshoot_pct": "lots"}, "overshoot_pct must be a number in [0, 60] (got 'lots')"),
+        ({"overshoot_pct": "80"}, "overshoot must be a finite number in (0, 60] % (got 80)"),
+        (
+            {"overshoot_pct": "lots"},
+            "overshoot must be a finite number in (0, 60] % (got 'lots')",
+        ),
         ({"full": "maybe"}, "full must be true or false (got 'maybe')"),
         (
             {"controller": "PIDX"},
-            "controller must be one of 'P', 'PD', 'PID' (got 'PIDX')",
+            "controller must be one of P, PD, PID (got 'PIDX')",
         ),
         (
             {"Kp": "2"},
@@ -189,7 +192,7 @@ def test_set_values_are_checked_against_the_widgets(
 
 
 def test_set_values_are_typed_for_the_session(session: Session) -> None:
-    """Numbers, booleans, option prefixes and preset keys become the widgets' values."""
+    """Numbers, booleans, option prefixes and preset keys become the inputs' values."""
     typed = shot.typed_values(
         session,
         {
@@ -202,7 +205,7 @@ def test_set_values_are_typed_for_the_session(session: Session) -> None:
         },
     )
     assert typed == {
-        "preset": "CTMS DC motor",
+        "preset": "ctms",
         "gain_mode": "manual",
         "overshoot_pct": 10.0,
         "full": False,
@@ -221,13 +224,13 @@ def test_arm_values_are_checked_on_a_multi_joint_robot(arm_session: Session) -> 
     typed = shot.typed_values(
         arm_session, {"arm_controller": "computed_torque", "move_time": "3", "target_1": "45"}
     )
-    assert typed == {"arm_controller": "Computed torque", "move_time": 3.0, "target_1": 45.0}
+    assert typed == {"arm_controller": "computed_torque", "move_time": 3.0, "target_1": 45.0}
     with pytest.raises(ParameterError) as exc:
         shot.typed_values(arm_session, {"target_3": "10"})
     assert str(exc.value) == "input 'target_3' is not in this studio's panels"
     with pytest.raises(ParameterError) as exc:
         shot.typed_values(arm_session, {"arm_controller": "foo"})
-    assert str(exc.value).startswith("arm_controller must be one of ")
+    assert str(exc.value).startswith("arm controller must be one of: Independent joint")
     assert str(exc.value).endswith(" (got 'foo')")
 
 
@@ -253,7 +256,9 @@ def test_cli_bad_set_value_exits_2(chromium: Any, tmp_path: Path) -> None:
     out = tmp_path / "x.png"
     r = run_cli("--set", "overshoot_pct=80", "--out", str(out))
     assert r.returncode == 2
-    assert r.stderr.strip() == "robolab shot: overshoot_pct must be in [0, 60] (got '80')"
+    assert r.stderr.strip() == (
+        "robolab shot: overshoot must be a finite number in (0, 60] % (got 80)"
+    )
     assert not out.exists()
 
 
@@ -280,11 +285,11 @@ def test_take_shot_applies_robot_and_controller(
         ({"step": 2}, ParameterError, "--step and --solved need --lesson ID"),
         ({"solved": True}, ParameterError, "--step and --solved need --lesson ID"),
         (
-            {"lesson": "pd-zero", "step": 4},
+            {"lesson": "pd-zero", "step": 6},
             ParameterError,
-            "--step must be in 1..3 for lesson 'pd-zero' (got 4)",
+            "--step must be in 1..5 for lesson 'pd-zero' (got 6)",
         ),
-        ({"lesson": "pd-zero", "step": 0}, ParameterError, "--step must be in 1..3"),
+        ({"lesson": "pd-zero", "step": 0}, ParameterError, "--step must be in 1..5"),
         ({"lesson": "nosuch"}, LessonError, "no lesson 'nosuch'; lessons: motor-model, "),
     ],
 )

@@ -24,7 +24,7 @@ from typing import Any
 import pytest
 from PIL import Image, ImageDraw
 
-from robolab.app.panels import STATUS_ID
+from robolab.app.format import STATUS_ID
 from robolab.tools import browser as br
 
 BASELINES = Path(__file__).resolve().parent / "baselines"

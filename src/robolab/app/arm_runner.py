@@ -6,7 +6,7 @@ user). While playing, each tick (every 1/:data:`FPS` s) advances the simulation 
 wall-clock time elapsed times the playback speed -- about 33 steps of 1 ms -- and hands a
 :class:`Tick` (the configuration, errors, end-effector position, manipulability) to a
 *sink*, which pushes it to the browser inside one ``atomic()`` block. The sink is the
-session's (:class:`robolab.app.session.Session`); tests may pass their own.
+arm pane's (:class:`robolab.app.panes.arm.ArmPane`); tests may pass their own.
 
 Threads meet here: GUI callbacks and the session's worker call :meth:`submit`, :meth:`play`,
 :meth:`pause` and :meth:`reset` from other threads. They only store the newest request under
@@ -17,7 +17,7 @@ slider events costs one re-plan, and a slow student cannot stall another one's a
 A new plan re-plans the move from wherever the arm is (position and velocity kept), in a new
 simulator (the controller kind, drives or reference may all change). Reset puts the arm at
 the plan's start (home) with time 0: Play then runs exactly the preview of
-:func:`robolab.app.arm_model.compute_arm`. Divergence (``Trajectory.failure``) stops the
+:func:`robolab.app.arm_preview.compute_arm`. Divergence (``Trajectory.failure``) stops the
 animation with the simulator's message; only Reset continues.
 """
 
@@ -34,7 +34,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..errors import RobolabError
-from .arm_model import ArmPlan, build_reference, chart_columns, error_labels
+from .arm_plan import ArmPlan, build_reference, ee_pose_of
+from .arm_preview import chart_columns, error_labels, manipulability_along
 
 __all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
 
@@ -444,8 +445,6 @@ class ArmRunner:
         if st.manipulability is not None:
             w = float(st.manipulability)  # the Cartesian law computes it every step anyway
         elif readout_due or not playing or not math.isfinite(self._w):
-            from .arm_model import manipulability_along
-
             w = float(manipulability_along(plan_now.robot, st.q[None])[0])
         else:
             w = self._w  # joint-space control: refreshed with the readouts (an SVD each)
@@ -504,12 +503,10 @@ class ArmRunner:
             del self._chart_e[:drop]
         first = (-k0) % TRAIL_EVERY
         if first < n:
-            from .arm_model import _ee
-
             robot = self._plan.robot  # type: ignore[union-attr]
             for i in range(first, n, TRAIL_EVERY):
                 if np.all(np.isfinite(chunk.q[i])):
-                    self._trail.append(_ee(robot, chunk.q[i])[0])
+                    self._trail.append(ee_pose_of(robot, chunk.q[i])[0])
             from .scene import TRAIL_POINTS
 
             if len(self._trail) > TRAIL_POINTS:

@@ -1,16 +1,18 @@
-"""The studio's pure step: newest panel values in, one :class:`Frame` to draw out.
+"""The studio's pure step for the single joint: newest inputs in, one :class:`Frame` out.
 
-:func:`compute` parses what the student typed, builds :class:`~robolab.Motor`,
-:class:`~robolab.Spec` and :class:`~robolab.Gains` (by :func:`~robolab.design` or by
-hand), calls :func:`~robolab.core.analysis.analyze` and arranges the result with
-:mod:`robolab.app.plots`. It never touches viser, so it is tested directly; the session's
-worker calls it and pushes the frame. Every :class:`~robolab.errors.RobolabError` stops at
-the panel it belongs to (``Frame.errors``); the studio then keeps the last good plots.
+:func:`compute_single` checks what the student typed against the input table
+(:mod:`robolab.inputs`), builds :class:`~robolab.Motor`, :class:`~robolab.Spec` and
+:class:`~robolab.Gains` (by :func:`~robolab.design` or by hand), calls
+:func:`~robolab.core.analysis.analyze`, writes the readouts (:mod:`robolab.app.format`) and
+arranges the plot data (:mod:`robolab.app.plots`). :func:`compute` adds the multi-joint part
+(:mod:`robolab.app.arm_preview`) for robots with two or more joints. Neither touches viser,
+so they are tested directly; the session's worker calls them and its panes push the frame.
+Every :class:`~robolab.errors.RobolabError` stops at the panel it belongs to
+(``Frame.errors``); the studio then keeps the last good plots.
 """
 
 from __future__ import annotations
 
-import html
 import logging
 import math
 from collections.abc import Mapping
@@ -23,13 +25,15 @@ from ..core.analysis import Analysis, analyze
 from ..core.design import CONTROLLERS, Gains, design
 from ..core.motor import Motor
 from ..core.specs import Spec
-from ..errors import ParameterError, RobolabError, check_number
+from ..errors import RobolabError
+from ..inputs import INPUTS, MOTOR_FIELDS, check, parse_number
+from . import format as fm
 from . import plots
-from .arm_model import ArmFrame, compute_arm, is_arm, robot_by_name
 from .presets import PRESETS, preset_by_name
 
 if TYPE_CHECKING:
     from ..arm import Robot
+    from .arm_preview import ArmFrame
 
 __all__ = [
     "CONTROLLERS",
@@ -37,6 +41,7 @@ __all__ = [
     "GAIN_MODES",
     "MOTOR_FIELDS",
     "P_MATCH",
+    "SINGLE_KEYS",
     "Frame",
     "compute",
     "compute_single",
@@ -45,19 +50,27 @@ __all__ = [
     "parse_number",
 ]
 
-MOTOR_FIELDS = ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b")
-"""Motor constants in panel order (names as in :class:`~robolab.Motor`)."""
-
-GAIN_MODES = ("from specs", "manual")
+GAIN_MODES: tuple[str, ...] = INPUTS["gain_mode"].keys
 """How the gains are set: pole placement from the specs, or typed/slid by hand."""
 
-P_MATCH = ("w_nd (176.22)", "zeta_d")
+P_MATCH: tuple[str, ...] = INPUTS["p_match"].keys
 """What a P design matches: the chapter's w_nd (176.22) or the damping zeta_d."""
+
+fmt = fm.fmt
 
 _NUMERIC_FAILURES = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 """What numpy/scipy raise on extreme but admissible values (overflow, NaN matrices)."""
 
 _log = logging.getLogger("robolab.app")
+
+# Fields the core's constructors name that are not studio inputs.
+_CORE_PANEL = {"overshoot": "specs", "zeta": "specs", "wn": "specs", "extra_pole": "controller"}
+
+
+def _panel_of(exc: RobolabError, default: str) -> str:
+    name = getattr(exc, "field", None) or ""
+    row = INPUTS.get(name)
+    return row.panel if row is not None else _CORE_PANEL.get(name, default)
 
 
 def _numeric_message(stage: str, exc: BaseException) -> str:
@@ -70,46 +83,6 @@ def _numeric_message(stage: str, exc: BaseException) -> str:
     )
 
 
-# Which panel shows an error about which input.
-_PANEL_OF = {name: "motor" for name in MOTOR_FIELDS} | {
-    "overshoot": "specs",
-    "settling_time": "specs",
-    "Kp": "controller",
-    "Kd": "controller",
-    "Ki": "controller",
-    "extra_pole": "controller",
-    "extra pole ratio": "controller",
-    "V_max": "simulation",
-    "step": "simulation",
-}
-
-
-def fmt(x: float, digits: int = 6) -> str:
-    """Number as the studio writes it into a text box: ``digits`` significant digits."""
-    return f"{x:.{digits}g}"
-
-
-def parse_number(text: object) -> object:
-    """``float(text)`` when the text is a number, else ``text`` unchanged.
-
-    The constructors (``Motor``, ``Spec``, ``check_number``) then reject the leftovers with
-    a message naming the field and its range, e.g. ``"R must be a finite number in (0,
-    1e+09] Ohm (got 'abc')"``. Only ``float()`` ever sees the text: nothing the browser sends
-    is evaluated.
-    """
-    if isinstance(text, (int, float)) and not isinstance(text, bool):
-        return float(text)
-    if isinstance(text, str):
-        s = text.strip()
-        if "," in s and "." not in s:  # a decimal comma, as many students type it
-            s = s.replace(",", ".")
-        try:
-            return float(s)
-        except ValueError:
-            return text.strip()
-    return text
-
-
 def inputs_from_preset(preset: int | str = 0) -> dict[str, Any]:
     """Panel values of a preset, by index or key/name: motor constants and its suggested spec."""
     p = PRESETS[preset] if isinstance(preset, int) else preset_by_name(preset)
@@ -119,28 +92,22 @@ def inputs_from_preset(preset: int | str = 0) -> dict[str, Any]:
     return out
 
 
+SINGLE_KEYS: tuple[str, ...] = tuple(
+    row.name for row in INPUTS.values() if row.panel not in ("arm", "target", "robot", "plots")
+)
+"""Inputs the single-joint studio computes from (what :func:`compute_single` depends on)."""
+
 DEFAULTS: dict[str, Any] = {
+    **{k: row.default for k, row in INPUTS.items() if k in SINGLE_KEYS or row.panel == "plots"},
     "preset": PRESETS[0].key,
     **inputs_from_preset(0),
-    "full": True,
-    "controller": "PD",
-    "gain_mode": GAIN_MODES[0],
-    "d_ratio": 5.0,
-    "p_match": P_MATCH[0],
-    "Kp": "1",
-    "Kd": "0",
-    "Ki": "0",
-    "V_max": "12",
-    "step": "1",
-    "saturation": False,
-    "anti_windup": False,
 }
 """Initial panel values of a new session (the first preset, PD from specs)."""
 
 
 @dataclass(frozen=True)
 class Frame:
-    """Everything one recomputation produced, ready to push to a session's widgets."""
+    """Everything one recomputation produced, ready to push to a session's panes."""
 
     motor: Motor | None = None
     """The motor, or None when a motor constant is invalid."""
@@ -170,6 +137,8 @@ class Frame:
     """Motor-voltage chart data."""
     disturbance: plots.PlotData | None = None
     """Load-disturbance chart data."""
+    pd_terms: plots.PlotData | None = None
+    """The PD step response split into its two terms (Figure 176.8), for PD designs."""
     link_angle: tuple[np.ndarray, np.ndarray] | None = None
     """(t [s], link angle [rad]) that the 3D arm plays."""
     stable: bool = False
@@ -177,7 +146,7 @@ class Frame:
     setpoint: float = math.nan
     """Commanded link angle r * step [rad] (the green line in 3D)."""
     arm: ArmFrame | None = None
-    """The multi-joint part (:func:`robolab.app.arm_model.compute_arm`): plan, preview,
+    """The multi-joint part (:func:`robolab.app.arm_preview.compute_arm`): plan, preview,
     readouts; None for a single-joint robot."""
 
     @property
@@ -186,133 +155,16 @@ class Frame:
         return self.analysis is not None and not self.errors
 
 
-def _esc(text: str) -> str:
-    # Messages can quote what the student typed; markdown in viser renders raw HTML.
-    return html.escape(text, quote=False)
-
-
-def _pole(p: complex) -> str:
-    if math.isinf(p.real):
-        return "none (L = 0)"
-    if abs(p.imag) < 1e-12 * max(1.0, abs(p.real)):
-        return f"{p.real:.5g}"
-    return f"{p.real:.5g} ± {abs(p.imag):.5g}j"
-
-
-def _motor_md(m: Motor) -> str:
-    ratio = m.dominant_pole_ratio
-    lines = [
-        "| | |",
-        "|---|---|",
-        f"| J = J_m + r² J_l (176.1) | {m.J:.5g} kg m² |",
-        f"| T_m = J R/(R B + K_t K_b) (176.5) | {m.T_m:.5g} s |",
-        f"| K_m = K_t/(R B + K_t K_b) (176.6) | {m.K_m:.5g} rad/(V s) |",
-        f"| mechanical pole | {_pole(m.mechanical_pole)} 1/s |",
-        f"| electrical pole | {_pole(m.electrical_pole)} 1/s |",
-        f"| dominant-pole ratio | {'∞' if math.isinf(ratio) else f'{ratio:.4g}'} |",
-    ]
-    md = "\n".join(lines)
-    if not m.reduced_model_valid:
-        md += (
-            f"\n\n⚠ **3x rule fails**: the electrical pole is only {ratio:.3g}x as far left as "
-            "the mechanical one, so the reduced model K_m/(s(T_m s+1)) misleads; tick "
-            "*full model (with L)*."
-        )
-    return md
-
-
-def _spec_md(s: Spec) -> str:
-    return "\n".join(
-        [
-            "| | |",
-            "|---|---|",
-            f"| ζ_d (176.15, corrected) | {s.zeta:.5g} |",
-            f"| ω_nd (176.16, corrected) | {s.wn:.5g} rad/s |",
-            f"| ζ_d ω_nd = 4/t_s (176.14) | {s.sigma:.5g} 1/s |",
-            f"| ω_d (176.41) | {s.wd:.5g} rad/s |",
-            f"| target's true 2 % settling | {s.true_settling_time:.4g} s |",
-        ]
-    )
-
-
-def _gains_md(g: Gains, mode: str) -> str:
-    rows = ["| | |", "|---|---|", f"| K_p | {g.Kp:.6g} V/rad |"]
-    if g.controller in ("PD", "PID"):
-        rows.append(f"| K_D | {g.Kd:.6g} V s/rad |")
-    if g.controller == "PID":
-        rows.append(f"| K_I | {g.Ki:.6g} V/(rad s) |")
-    zs = g.zeros
-    if zs:
-        rows.append(f"| zeros of K(s) | {', '.join(_pole(z) for z in zs)} |")
-    if g.extra_pole is not None:
-        rows.append(f"| extra pole d | {g.extra_pole:.5g} 1/s |")
-    if g.zeta_reached is not None:
-        rows.append(f"| ζ reached (176.23) | {g.zeta_reached:.4g} |")
-    head = "Gains by pole placement:" if mode == GAIN_MODES[0] else "Gains set by hand:"
-    return head + "\n\n" + "\n".join(rows)
-
-
-def _mark(ok: bool | None) -> str:
-    if ok is None:
-        return "–"
-    # Plain glyphs in colour: emoji fonts are often missing (headless Chromium has none).
-    if ok:
-        return '<span style="color:#2ca02c">✓ met</span>'
-    return '<span style="color:#d62728">✗ not met</span>'
-
-
-def _result_md(frame_spec: Spec | None, a: Analysis, warnings: list[str]) -> str:
-    m = a.metrics
-    os_ok: bool | None = None
-    ts_ok: bool | None = None
-    os_txt = "–"
-    ts_txt = "–"
-    if a.stable and math.isfinite(m.overshoot):
-        os_txt = f"{100 * m.overshoot:.3g} %"
-        if frame_spec is not None:
-            os_ok = m.overshoot <= frame_spec.overshoot * (1 + 1e-9)
-    if a.stable and math.isfinite(m.settling_time):
-        ts_txt = f"{m.settling_time:.4g} s"
-        if frame_spec is not None:
-            ts_ok = m.settling_time <= frame_spec.settling_time * (1 + 1e-9)
-    if not a.stable:
-        os_ok = ts_ok = False
-    sp_os = f"{100 * frame_spec.overshoot:.3g} %" if frame_spec else "–"
-    sp_ts = f"{frame_spec.settling_time:.4g} s" if frame_spec else "–"
-    lines = [
-        "| | spec | actual | |",
-        "|---|---|---|---|",
-        f"| overshoot | ≤ {sp_os} | {os_txt} | {_mark(os_ok)} |",
-        f"| 2 % settling | ≤ {sp_ts} | {ts_txt} | {_mark(ts_ok)} |",
-    ]
-    if a.stable and math.isfinite(m.peak_time):
-        lines.append(f"| peak time | | {m.peak_time:.4g} s | |")
-    if a.stable and math.isfinite(m.steady_state_error):
-        lines.append(f"| steady-state error | | {m.steady_state_error:.3g} | |")
-    md = "\n".join(lines)
-    if warnings:
-        md += "\n\n" + "\n".join(f"- ⚠ {_esc(w)}" for w in warnings)
-    return md
-
-
-def _number(name: str, raw: object, *, unit: str = "", high: float = 1e9) -> float:
-    return check_number(name, parse_number(raw), unit=unit, high=high)
-
-
-def _gain(name: str, raw: object, unit: str) -> float:
-    return check_number(name, parse_number(raw), unit=unit, low=-1e12, low_open=False, high=1e12)
-
-
 def _manual_gains(inputs: Mapping[str, Any], controller: str) -> Gains:
-    kp = _gain("Kp", inputs.get("Kp"), "V/rad")
-    kd = _gain("Kd", inputs.get("Kd"), "V s/rad") if controller in ("PD", "PID") else 0.0
-    ki = _gain("Ki", inputs.get("Ki"), "V/(rad s)") if controller == "PID" else 0.0
+    kp = check("Kp", inputs.get("Kp"))
+    kd = check("Kd", inputs.get("Kd")) if controller in ("PD", "PID") else 0.0
+    ki = check("Ki", inputs.get("Ki")) if controller == "PID" else 0.0
     return Gains(kp, kd, ki, controller=controller)
 
 
 def _design(inputs: Mapping[str, Any], motor: Motor, spec: Spec, controller: str) -> Gains:
     if controller == "PID":
-        ratio = check_number("extra pole ratio", parse_number(inputs.get("d_ratio")), high=1e6)
+        ratio = check("d_ratio", inputs.get("d_ratio"))
         return design(motor, spec, "PID", extra_pole=ratio * spec.sigma)
     if controller == "P":
         match = "zeta" if str(inputs.get("p_match")) == P_MATCH[1] else "wn"
@@ -355,10 +207,13 @@ def compute(inputs: Mapping[str, Any], robot: Robot | None = None) -> Frame:
     ``Frame.errors`` under the panel it belongs to, and the stages after it are skipped.
 
     For a multi-joint robot -- ``robot``, or else the catalogue robot named by
-    ``inputs["robot"]`` -- ``Frame.arm`` holds :func:`~robolab.app.arm_model.compute_arm` of
+    ``inputs["robot"]`` -- ``Frame.arm`` holds :func:`~robolab.app.arm_preview.compute_arm` of
     the same inputs (its errors stay in ``Frame.arm.errors``). An unknown robot name is a
     message in ``Frame.errors["robot"]``.
     """
+    from .arm_plan import is_arm, robot_by_name
+    from .arm_preview import compute_arm
+
     frame = compute_single(inputs)
     if robot is None and inputs.get("robot") not in (None, ""):
         try:
@@ -371,13 +226,33 @@ def compute(inputs: Mapping[str, Any], robot: Robot | None = None) -> Frame:
     return frame
 
 
+def _readouts(
+    motor: Motor | None, spec: Spec | None, errors: dict[str, str]
+) -> tuple[Motor | None, Spec | None, str, str]:
+    motor_md = spec_md = ""
+    try:
+        motor_md = fm.motor_md(motor) if motor is not None else ""
+    except RobolabError as exc:
+        errors.setdefault(_panel_of(exc, "motor"), str(exc))
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("motor", _numeric_message("motor readouts", exc))
+        motor = None
+    try:
+        spec_md = fm.spec_md(spec) if spec is not None else ""
+    except RobolabError as exc:
+        errors.setdefault(_panel_of(exc, "specs"), str(exc))
+    except _NUMERIC_FAILURES as exc:
+        errors.setdefault("specs", _numeric_message("spec readouts", exc))
+        spec = None
+    return motor, spec, motor_md, spec_md
+
+
 def compute_single(inputs: Mapping[str, Any]) -> Frame:
     """The single-joint part of :func:`compute`: design and analysis of the Motor panel."""
     errors: dict[str, str] = {}
 
     def fail(exc: RobolabError, default: str) -> None:
-        panel = _PANEL_OF.get(getattr(exc, "field", None) or "", default)
-        errors.setdefault(panel, str(exc))
+        errors.setdefault(_panel_of(exc, default), str(exc))
 
     motor: Motor | None = None
     spec: Spec | None = None
@@ -387,48 +262,26 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
     except RobolabError as exc:
         fail(exc, "motor")
     try:
-        pct = check_number(
-            "overshoot",
-            parse_number(inputs.get("overshoot_pct")),
-            unit="%",
-            high=100,
-            high_open=True,
+        pct = check("overshoot_pct", inputs.get("overshoot_pct"))
+        spec = Spec(
+            overshoot=pct / 100.0, settling_time=check("settling_time", inputs.get("settling_time"))
         )
-        spec = Spec(overshoot=pct / 100.0, settling_time=parse_number(inputs.get("settling_time")))
     except RobolabError as exc:
         fail(exc, "specs")
     v_max = step = math.nan
     try:
-        v_max = _number("V_max", inputs.get("V_max"), unit="V", high=1e6)
-        step = _number("step", inputs.get("step"), unit="rad", high=1e3)
+        v_max = check("V_max", inputs.get("V_max"))
+        step = check("step", inputs.get("step"))
     except RobolabError as exc:
         fail(exc, "simulation")
 
-    controller = str(inputs.get("controller", "PD"))
     mode = str(inputs.get("gain_mode", GAIN_MODES[0]))
     full = bool(inputs.get("full", True))
-    motor_md = spec_md = ""
-    try:
-        motor_md = _motor_md(motor) if motor is not None else ""
-    except RobolabError as exc:
-        fail(exc, "motor")
-    except _NUMERIC_FAILURES as exc:
-        errors.setdefault("motor", _numeric_message("motor readouts", exc))
-        motor = None
-    try:
-        spec_md = _spec_md(spec) if spec is not None else ""
-    except RobolabError as exc:
-        fail(exc, "specs")
-    except _NUMERIC_FAILURES as exc:
-        errors.setdefault("specs", _numeric_message("spec readouts", exc))
-        spec = None
+    motor, spec, motor_md, spec_md = _readouts(motor, spec, errors)
     gain_text: dict[str, str] = {}
+    controller = ""
     try:
-        if controller not in CONTROLLERS:
-            raise ParameterError(
-                f"controller must be one of P, PD, PID for a single joint (got {controller!r})",
-                "controller",
-            )
+        controller = check("controller", inputs.get("controller", "PD"))
         if mode == GAIN_MODES[1]:
             gains = _manual_gains(inputs, controller)
         elif motor is not None and spec is not None:
@@ -441,7 +294,7 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
         gains = None
     gains_md = ""
     try:
-        gains_md = _gains_md(gains, mode) if gains is not None else ""
+        gains_md = fm.gains_md(gains, mode == GAIN_MODES[0]) if gains is not None else ""
     except _NUMERIC_FAILURES as exc:
         errors.setdefault("controller", _numeric_message("controller readouts", exc))
         gains = None
@@ -467,36 +320,10 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
         errors["result"] = _numeric_message("analysis", exc)
         return Frame(errors=errors, **base)
 
-    warnings: list[str] = []
-    if not gains.feasible and gains.reason:
-        warnings.append(f"infeasible design: {gains.reason}")
-    warnings += list(gains.warnings)
-    warnings += [w for w in a.warnings if w not in warnings]
-    if not a.stable:
-        unstable = [p for p in a.poles if p.real >= 0]
-        where = ", ".join(_pole(p) for p in unstable[:3])
-        warnings.insert(
-            0,
-            f"unstable loop: closed-loop pole(s) at {where} 1/s; the time plots keep the last "
-            "stable design",
-        )
-    if motor is not None and not full and not motor.reduced_model_valid:
-        warnings.append("the reduced model is not valid for this motor (3x rule fails)")
-
+    warnings = _warnings(motor, gains, a, full)
     saturated: plots.Saturated | None = None
     if a.stable and math.isfinite(step) and math.isfinite(v_max):
-        peak_v = step * a.voltage.peak
-        if peak_v > v_max:
-            warnings.append(
-                f"the command needs up to {peak_v:.4g} V for a {step:g} rad step, beyond the "
-                f"amplifier limit V_max = {v_max:g} V"
-            )
-        if a.voltage.impulse != 0.0:
-            warnings.append(
-                f"the derivative term puts an impulse of {step * a.voltage.impulse:.4g} V s into "
-                "e_m at t = 0 (not drawn); no amplifier delivers it (simulate saturation to see "
-                "what a real one does)"
-            )
+        warnings += _voltage_warnings(a, step, v_max)
         if bool(inputs.get("saturation", False)):
             try:
                 saturated, sat_warnings = _saturation(
@@ -509,11 +336,11 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
                 errors["simulation"] = _numeric_message("saturation simulation", exc)
 
     try:
-        result_md = _result_md(spec, a, warnings)
+        result_md = fm.result_md(spec, a, warnings)
         if spec is None and errors.get("specs"):
             result_md = "Specs invalid: the result is shown without spec marks.\n\n" + result_md
         locus = plots.locus_figure(a, spec)
-        step_pd = voltage_pd = dist_pd = None
+        step_pd = voltage_pd = dist_pd = terms_pd = None
         link = None
         if a.stable:
             step_pd = plots.step_plot(a, spec, saturated)
@@ -521,6 +348,9 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
             if math.isfinite(v_max) and math.isfinite(step):
                 voltage_pd = plots.voltage_plot(a, step, v_max, saturated)
             dist_pd = plots.disturbance_plot(a)
+            if gains.controller == "PD":
+                plant = motor.plant()
+                terms_pd = plots.pd_terms_plot(a, plant.K_m, plant.T_m)
             s = step if math.isfinite(step) else 1.0
             theta = saturated.theta if saturated is not None else np.asarray(a.y, dtype=float)
             tt = saturated.t if saturated is not None else np.asarray(a.t, dtype=float)
@@ -537,8 +367,45 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
         step=step_pd,
         voltage=voltage_pd,
         disturbance=dist_pd,
+        pd_terms=terms_pd,
         link_angle=link,
         stable=a.stable,
         setpoint=motor.r * step if math.isfinite(step) else math.nan,
         **base,
     )
+
+
+def _warnings(motor: Motor, gains: Gains, a: Analysis, full: bool) -> list[str]:
+    warnings: list[str] = []
+    if not gains.feasible and gains.reason:
+        warnings.append(f"infeasible design: {gains.reason}")
+    warnings += list(gains.warnings)
+    warnings += [w for w in a.warnings if w not in warnings]
+    if not a.stable:
+        unstable = [p for p in a.poles if p.real >= 0]
+        where = ", ".join(fm.pole(p) for p in unstable[:3])
+        warnings.insert(
+            0,
+            f"unstable loop: closed-loop pole(s) at {where} 1/s; the time plots keep the last "
+            "stable design",
+        )
+    if not full and not motor.reduced_model_valid:
+        warnings.append("the reduced model is not valid for this motor (3x rule fails)")
+    return warnings
+
+
+def _voltage_warnings(a: Analysis, step: float, v_max: float) -> list[str]:
+    out: list[str] = []
+    peak_v = step * a.voltage.peak
+    if peak_v > v_max:
+        out.append(
+            f"the command needs up to {peak_v:.4g} V for a {step:g} rad step, beyond the "
+            f"amplifier limit V_max = {v_max:g} V"
+        )
+    if a.voltage.impulse != 0.0:
+        out.append(
+            f"the derivative term puts an impulse of {step * a.voltage.impulse:.4g} V s into "
+            "e_m at t = 0 (not drawn); no amplifier delivers it (simulate saturation to see "
+            "what a real one does)"
+        )
+    return out

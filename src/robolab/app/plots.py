@@ -10,6 +10,7 @@ control results, it only arranges what ``analyze()`` (and the saturation simulat
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -26,6 +27,7 @@ __all__ = [
     "DISTURBANCE_SERIES",
     "MAX_LOCUS_POINTS",
     "MAX_PLOT_POINTS",
+    "PD_TERMS_SERIES",
     "SCALES",
     "STEP_SERIES",
     "VOLTAGE_SERIES",
@@ -35,15 +37,19 @@ __all__ = [
     "disturbance_plot",
     "locus_figure",
     "locus_view",
+    "pd_terms",
+    "pd_terms_plot",
     "spec_region",
     "step_plot",
+    "thin_indices",
     "voltage_plot",
 ]
 
 MAX_PLOT_POINTS = 500
 """Samples per uPlot series sent to the browser (each frame resends them)."""
-MAX_LOCUS_POINTS = 250
-"""Samples per root-locus branch in the plotly figure (plotly resends the whole JSON)."""
+MAX_LOCUS_POINTS = 90
+"""Samples per root-locus branch in the plotly figure at most about (plotly resends the whole
+JSON; they are kept where the branch bends)."""
 
 C_RESPONSE = "#1f5fbf"
 C_TARGET = "#7f7f7f"
@@ -58,28 +64,38 @@ class FigureDict(dict):
 
     viser's setter only calls ``figure.to_json()``; building a ``plotly.graph_objects.Figure``
     first costs ~10 ms of validation per frame on this machine for the same JSON, so the
-    studio hands viser this dict, which serialises itself (NaN becomes null, as in plotly).
+    studio hands viser this dict, which serialises itself: arrays through ``tolist`` and the
+    C JSON encoder (NaN becomes null, as in plotly), once (the text is kept).
     """
+
+    _json: str | None = None
 
     def to_json(self) -> str:
         """JSON text of the figure (strict JSON: no NaN)."""
-        return json.dumps(_json_safe(self), allow_nan=False, separators=(",", ":"))
+        if self._json is None:
+            text = json.dumps(_plain(self), separators=(",", ":"))
+            # The encoder writes non-finite floats as NaN/Infinity tokens; no string of a
+            # figure holds those words (names and texts are robolab's own), so they become
+            # null, which plotly reads as a gap.
+            self._json = (
+                text.replace("-Infinity", "null").replace("Infinity", "null").replace("NaN", "null")
+            )
+        return self._json
 
 
-def _json_safe(obj: Any) -> Any:
+def _plain(obj: Any) -> Any:
     if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
+        return {k: _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return (
+            [_plain(v) for v in obj]
+            if any(isinstance(v, (dict, list, tuple, np.ndarray)) for v in obj)
+            else list(obj)
+        )
     if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, (float, np.floating)):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
     return obj
 
 
@@ -179,11 +195,17 @@ def locus_view(
     return x_range, (-y_abs, y_abs), hidden
 
 
+@functools.lru_cache(maxsize=64)
+def _thin(n: int, m: int) -> np.ndarray:
+    idx = np.arange(n) if n <= m else np.unique(np.linspace(0, n - 1, m).round().astype(int))
+    idx.flags.writeable = False
+    return idx
+
+
 def thin_indices(n: int, m: int) -> np.ndarray:
-    """At most about ``m`` evenly spread indices of ``n`` samples, first and last included."""
-    if n <= m:
-        return np.arange(n)
-    return np.unique(np.linspace(0, n - 1, m).round().astype(int))
+    """At most about ``m`` evenly spread indices of ``n`` samples, first and last included
+    (sorted; read-only, shared between calls: grids repeat, so the choice is cached)."""
+    return _thin(int(n), int(m))
 
 
 def _fmt_s(p: complex) -> str:
@@ -222,6 +244,38 @@ def _points_trace(
     )
 
 
+LOCUS_RESOLUTION = 1e-4
+"""Branch coordinates are rounded to this fraction of the larger axis span (a ~500 px plot:
+far below a pixel), so the figure's JSON carries 5-6 digits instead of 17."""
+
+
+def _branch(
+    branch: np.ndarray, xr: tuple[float, float], yr: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """One locus branch as plotted: samples far outside the view become gaps (one per run:
+    they would stretch plotly's autorange on zoom-out and cost JSON), at most about
+    MAX_LOCUS_POINTS samples kept where the branch bends (:func:`robolab.app.wire.
+    keep_indices`), coordinates rounded to :data:`LOCUS_RESOLUTION` of the view."""
+    from .wire import keep_indices
+
+    (x0, x1), (y0, y1) = xr, yr
+    re, im = branch.real.copy(), branch.imag.copy()
+    bx0, bx1, by = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0), 3 * y1
+    out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
+    re[out] = np.nan
+    im[out] = np.nan
+    # A gap needs one NaN sample: drop the rest of each run.
+    first = out & ~np.concatenate([[False], out[:-1]])
+    sel = np.nonzero(~out | first)[0]
+    re, im = re[sel], im[sel]
+    wx, wy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
+    keep = keep_indices(np.arange(re.size, dtype=float), [re / wx, im / wy], MAX_LOCUS_POINTS)
+    re, im = re[keep], im[keep]
+    q = LOCUS_RESOLUTION * max(wx, wy)
+    decimals = max(0, int(-math.floor(math.log10(q)))) if q > 0 and math.isfinite(q) else 6
+    return np.round(re, decimals), np.round(im, decimals)
+
+
 def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
     """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded."""
     (x0, x1), (y0, y1), hidden = locus_view(analysis, spec)
@@ -244,16 +298,8 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                 )
             )
     roots = np.asarray(analysis.locus.roots)
-    idx = thin_indices(roots.shape[0], MAX_LOCUS_POINTS)
-    # Clip far-away samples (they would stretch plotly's autorange on zoom-out and cost JSON).
-    bx0, bx1 = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0)
-    by = 3 * y1
     for j in range(roots.shape[1] if roots.ndim == 2 else 0):
-        branch = roots[idx, j]
-        re, im = branch.real.copy(), branch.imag.copy()
-        out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
-        re[out] = np.nan
-        im[out] = np.nan
+        re, im = _branch(roots[:, j], (x0, x1), (y0, y1))
         traces.append(
             dict(
                 type="scatter",
@@ -370,8 +416,11 @@ DISTURBANCE_SERIES: tuple[vu.Series, ...] = (
 def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     """Indices of at most MAX_PLOT_POINTS samples, always keeping ``keep`` (peak etc.)."""
     idx = thin_indices(t.size, MAX_PLOT_POINTS)
-    extra = [i for i in keep if 0 <= i < t.size]
-    return np.unique(np.concatenate([idx, np.asarray(extra, dtype=int)]))
+    for i in sorted({i for i in keep if 0 <= i < t.size}):
+        k = int(np.searchsorted(idx, i))
+        if k == idx.size or idx[k] != i:
+            idx = np.insert(idx, k, i)
+    return idx
 
 
 def _checked(data: tuple[np.ndarray, ...], gaps: tuple[int, ...] = ()) -> PlotData:
@@ -469,3 +518,53 @@ def disturbance_plot(analysis: Analysis) -> PlotData:
     ss = np.full(ts.size, d.steady_state_error)
     data = (ts, y[idx], ss)
     return _checked(data)
+
+
+PD_TERMS_SERIES: tuple[vu.Series, ...] = (
+    vu.Series(label="t [s]"),
+    vu.Series(label="proportional term r₁(t) (176.39)", stroke=C_TARGET, width=2, dash=[6, 4]),
+    vu.Series(label="derivative term (176.42)", stroke=C_SAT, width=2),
+    vu.Series(label="total r₂(t) = r₁ + derivative (176.40)", stroke=C_RESPONSE, width=2),
+)
+"""uPlot series of the PD decomposition chart (Figure 176.8)."""
+
+
+def pd_terms(K_m: float, T_m: float, Kp: float, Kd: float, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The PD step response of the reduced loop split as Figure 176.8 does: (r1, d, r1 + d).
+
+    Closing K_p + K_D s around K_m/(s(T_m s + 1)) (176.8) gives
+    Theta/Theta_d = (c s + w_n^2)/(s^2 + 2 zeta w_n s + w_n^2) with w_n^2 = K_m K_p/T_m,
+    2 zeta w_n = (1 + K_m K_D)/T_m and c = K_m K_D/T_m: the step response is the proportional
+    term r1 (the step response of w_n^2/(...), 176.39) plus c times the impulse response of
+    1/(...) (176.42, which the chapter writes for c = 1), their sum being 176.40. Written
+    with the two closed-loop poles, so it also holds for real poles (zeta >= 1).
+    """
+    t = np.asarray(t, dtype=float)
+    w2 = K_m * Kp / T_m
+    a1 = (1.0 + K_m * Kd) / T_m
+    c = K_m * Kd / T_m
+    disc = complex(a1 * a1 - 4.0 * w2)
+    p1 = (-a1 + np.sqrt(disc)) / 2.0
+    p2 = (-a1 - np.sqrt(disc)) / 2.0
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        if abs(p1 - p2) > 1e-9 * max(abs(p1), 1e-300):
+            e1, e2 = np.exp(p1 * t), np.exp(p2 * t)
+            impulse = ((e1 - e2) / (p1 - p2)).real
+            r1 = (1.0 + (p2 * e1 - p1 * e2) / (p1 - p2)).real
+        else:  # a double pole p: t e^{pt} and 1 - e^{pt}(1 - p t)
+            e = np.exp(p1 * t)
+            impulse = (t * e).real
+            r1 = (1.0 - e * (1.0 - p1 * t)).real
+    d = c * impulse
+    return r1, d, r1 + d
+
+
+def pd_terms_plot(analysis: Analysis, K_m: float, T_m: float) -> PlotData:
+    """Figure 176.8 for the current PD design: r1 (176.39), the derivative term (176.42) and
+    their sum (176.40), on the reduced model (176.8) and the analysis' time grid."""
+    g = analysis.gains
+    t = np.asarray(analysis.t, dtype=float)
+    idx = thin_indices(t.size, MAX_PLOT_POINTS)
+    ts = t[idx]
+    r1, d, total = pd_terms(K_m, T_m, g.Kp, g.Kd, ts)
+    return _checked((ts, r1, d, total))

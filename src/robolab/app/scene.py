@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..arm import R_to_quat
 from ..errors import RobotError
-from .arm_model import R_to_quat
 
 if TYPE_CHECKING:
     from ..arm import Robot

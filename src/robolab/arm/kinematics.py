@@ -14,23 +14,26 @@ Errors (errata rows "e_p (text)" and "e_o (text)"):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import DesignError, check_number
+from ..errors import DesignError, ParameterError, check_number
 from .robots import Robot
 
 __all__ = [
     "INVERSES",
     "TASK_AXES",
+    "R_to_quat",
     "ee_pose",
     "jacobian",
     "jacobian_dot_v",
     "manipulability",
     "orientation_error",
+    "quat_to_R",
     "rotation_log",
     "solve_task",
     "task_indices",
@@ -170,3 +173,50 @@ def solve_task(
     JJt = J @ J.T
     JJt[np.diag_indices_from(JJt)] += k
     return J.T @ np.linalg.solve(JJt, b)
+
+
+def quat_to_R(wxyz: Sequence[float], field: str = "quaternion") -> np.ndarray:
+    """Rotation matrix of a quaternion (w, x, y, z), normalised first.
+
+    Raises :class:`~robolab.errors.ParameterError` naming ``field`` for anything that is not
+    four finite numbers with a non-zero norm (the gizmo's orientation comes from a browser).
+    """
+    try:
+        w, x, y, z = (float(v) for v in wxyz)
+    except (TypeError, ValueError):
+        w = x = y = z = math.nan
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (n > 0 and math.isfinite(n)):
+        raise ParameterError(f"{field} must be a finite non-zero quaternion", field)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def R_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method).
+
+    Scalar code: ``viser.transforms.SO3.from_matrix`` costs ~0.2 ms per call in numpy
+    overhead, and the studio converts every moving joint of every animation frame.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    n = math.sqrt(sum(c * c for c in q))
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)

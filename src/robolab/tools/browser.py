@@ -10,7 +10,7 @@ studio in Debian's Chromium through Playwright:
   scheme, reduced motion, fixed locale and time zone) that hides the "Software WebGL rendering
   detected" toast as soon as it appears (:func:`hide_software_toast`).
 - :func:`wait_until_ready`: the readiness signal, never a fixed sleep: the studio's status
-  element (:data:`robolab.app.panels.STATUS_ID`) says "ready", the root locus and the time
+  element (:data:`robolab.app.format.STATUS_ID`) says "ready", the root locus and the time
   plots hold data, every robot mesh has geometry, and the 3D canvas rendered frames after
   that.
 - :func:`robot_pixels`: how many canvas pixels the robot covers (render with and without it).
@@ -245,10 +245,15 @@ _READY_JS = """
     const ups = Object.values((window.__viserTestpoints || {}).uplots || {});
     if (ups.length === 0) return null;
     for (const u of ups) {
+      // Charts the studio keeps hidden get no data until they are shown (nothing is sent
+      // for them): only the visible ones must be drawn.
+      if (!u.chart.root.isConnected || u.chart.root.offsetParent === null) continue;
       const d = u.chart.data;
       const n = d && d[0] ? d[0].length : 0;
-      const y = d && d[1] ? Array.from(d[1]).filter(v => v !== null && !Number.isNaN(v)) : [];
-      if (n <= 2 || y.length === 0 || !u.chart.ctx) return null;
+      // Some series are all gaps (null) by design, e.g. the clipped-amplifier curve when no
+      // saturation is simulated: the chart is drawn when any series holds numbers.
+      const y = d ? d.slice(1).some(s => Array.from(s || []).some(v => v !== null && !Number.isNaN(v))) : false;
+      if (n <= 2 || !y || !u.chart.ctx) return null;
       const title = (u.chart.root.querySelector('.u-title') || {}).textContent || '?';
       times[title] = n;
     }
@@ -340,7 +345,7 @@ def wait_until_ready(
 ) -> Readiness:
     """Wait until the studio in ``page`` has drawn its plots and robot; never a fixed sleep.
 
-    Ready means: the status element (:data:`robolab.app.panels.STATUS_ID`) has
+    Ready means: the status element (:data:`robolab.app.format.STATUS_ID`) has
     ``data-state="ready"`` (or "error" with ``allow_error``: an invalid input, whose panel
     message is then what is shown, and the plots are not required) and ``data-frame >=
     min_frame``; the root locus has traces drawn (``locus``); every time chart holds more
@@ -351,7 +356,7 @@ def wait_until_ready(
     contains all of that. Raises Playwright's ``TimeoutError``
     after ``timeout_s``.
     """
-    from ..app.panels import STATUS_ID
+    from ..app.format import STATUS_ID
 
     t0 = time.monotonic()
     opts = {

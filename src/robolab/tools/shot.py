@@ -7,10 +7,15 @@ robot drawn; no fixed sleep), hides the software-rendering toast and saves the p
 
 ``--set NAME=VALUE`` goes through the session API (``Session.apply``, the call a lesson step
 uses): the widgets show the new values and the session's worker recomputes exactly as in
-class. Names are the keys of :data:`robolab.app.model.DEFAULTS` and, for robots with two or
-more joints, the arm panels' ``robolab.app.arm_model.ARM_INPUTS``; values are parsed as
-booleans, numbers or text and checked against the widget first (slider range, dropdown
-options), so a bad value is a clear message, not a broken picture. Nothing is evaluated.
+class. Names are the studio's inputs (:data:`robolab.inputs.INPUTS`; the arm's only for
+robots with two or more joints); values are parsed as booleans, numbers or text and checked
+against the input table first (:func:`robolab.inputs.check`: ranges, choices), so a bad
+value is a clear message, not a broken picture. Nothing is evaluated.
+
+``--lesson ID --all-steps --out DIR`` writes a handout instead (:func:`take_handout`): one
+PNG per step, each solved as ``--step N --solved`` shows it (one studio, the steps replayed
+in order), and ``DIR/index.html`` with each step's title and text (math typeset as MathML)
+beside its picture, offline (inline style, pictures by relative name).
 
 Exit codes: 0 saved; 2 bad option or value, unknown robot, no Chromium/Playwright; 1 the
 studio did not become ready or hit an internal error.
@@ -23,7 +28,7 @@ import math
 import re
 import sys
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +38,7 @@ from . import browser as br
 
 __all__ = [
     "ORDER_FIRST",
+    "HandoutResult",
     "ShotResult",
     "add_arguments",
     "apply_values",
@@ -41,6 +47,7 @@ __all__ = [
     "parse_size",
     "parse_value",
     "run",
+    "take_handout",
     "take_shot",
     "typed_values",
 ]
@@ -58,13 +65,11 @@ _FALSE = ("false", "no", "off")
 
 
 def input_names() -> tuple[str, ...]:
-    """Names ``--set`` accepts: the studio's inputs, i.e. the keys of
-    ``robolab.app.model.DEFAULTS`` then the multi-joint panels' ``ARM_INPUTS``."""
-    from ..app.model import DEFAULTS
+    """Names ``--set`` accepts: the studio's inputs (:data:`robolab.inputs.INPUTS`) but
+    ``robot`` (use ``--robot``)."""
+    from ..inputs import INPUTS
 
-    names = list(DEFAULTS)
-    names += [k for k in _arm_inputs() if k not in names]
-    return tuple(names)
+    return tuple(k for k in INPUTS if k != "robot")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -118,54 +123,38 @@ def parse_sets(items: Sequence[str], names: Sequence[str] | None = None) -> dict
     return out
 
 
-def _arm_inputs() -> tuple[str, ...]:
-    from ..app.arm_model import ARM_INPUTS
-
-    return tuple(ARM_INPUTS)
-
-
-def _arm_label(name: str, raw: str) -> str:
-    """The dropdown label of an arm choice given by key or label (KeyError if none)."""
-    from ..app.arm_model import label_of
-
-    return str(label_of(name, raw))
-
-
 def _ordered(values: Mapping[str, Any]) -> list[tuple[str, Any]]:
     first = [(k, values[k]) for k in ORDER_FIRST if k in values]
     return first + [(k, v) for k, v in values.items() if k not in ORDER_FIRST]
 
 
-def _dropdown_choice(name: str, raw: str, options: Sequence[str]) -> str:
-    if raw in options:
+def _choice_text(name: str, raw: str) -> str:
+    """A choice given by key, label or a case-insensitive unique prefix of a label
+    ("w_nd" for "w_nd (176.22)"); the text unchanged when none fits (check() says so)."""
+    from ..inputs import INPUTS
+
+    row = INPUTS[name]
+    if raw in row.keys or raw in row.labels:
         return raw
-    # Options such as "w_nd (176.22)" are awkward to type: accept a case-insensitive
-    # unique prefix ("w_nd", "zeta").
-    hits = [o for o in options if o.lower().startswith(raw.lower())] if raw else []
-    if len(hits) == 1:
-        return hits[0]
-    raise ParameterError(
-        f"{name} must be one of {', '.join(repr(o) for o in options)} (got {raw!r})", name
-    )
+    hits = [lab for lab in row.labels if raw and lab.lower().startswith(raw.lower())]
+    return hits[0] if len(hits) == 1 else raw
 
 
 def typed_values(session: Any, values: Mapping[str, str]) -> dict[str, Any]:
-    """``--set`` texts checked against the session's widgets and typed for ``Session.apply``.
+    """``--set`` texts checked against the input table and typed for ``Session.apply``.
 
-    LogFields (motor constants, t_s, gains, V_max, step) keep the text as typed (the studio
-    reports a bad number in its panel, as it does for a student); sliders take numbers in
-    their range; checkboxes booleans; dropdowns one of their options or a unique prefix of
-    one (a preset also by its key, e.g. ``ctms``). Gains are typed only with
-    ``gain_mode=manual``: in "from specs" mode the design overwrites them. Raises
-    :class:`ParameterError` naming the input and what it accepts.
+    Text fields (motor constants, t_s, gains, V_max, step) keep the text as typed (the studio
+    reports a bad number in its panel, as it does for a student); the other inputs must be
+    what the table accepts (numbers in range, true/false, a choice by key, label or a unique
+    prefix of a label). Gains are typed only with ``gain_mode=manual``: in "from specs" mode
+    the design overwrites them. Raises :class:`ParameterError` naming the input and what it
+    accepts.
     """
     from ..app.model import GAIN_MODES
-    from ..app.presets import preset_by_name
+    from ..inputs import INPUTS, check
 
-    # The session's panels hold the multi-joint widgets too (for robots with 2+ joints).
     fields: dict[str, Any] = session.panels.fields
     inputs: dict[str, Any] = session.panels.inputs
-    arm = getattr(session, "arm_panels", None)
     mode = str(session.values().get("gain_mode", GAIN_MODES[0]))
     out: dict[str, Any] = {}
     for name, raw in _ordered(values):
@@ -178,47 +167,19 @@ def typed_values(session: Any, values: Mapping[str, str]) -> dict[str, Any]:
                 )
             out[name] = raw
             continue
-        handle = inputs.get(name)
-        if handle is None:
-            if arm is None and name in _arm_inputs():
+        if name not in inputs:
+            if INPUTS[name].arm and not session.arm:
                 raise ParameterError(
                     f"input {name!r} belongs to the multi-joint panels: use a robot with two "
                     "or more joints (e.g. --robot planar_2r)",
                     name,
                 )
             raise ParameterError(f"input {name!r} is not in this studio's panels", name)
-        kind = type(handle).__name__
-        if kind.startswith("GuiDropdown"):
-            options = tuple(str(o) for o in handle.options)
-            # A key names the same choice as its label: "ctms" for the CTMS preset,
-            # "computed_torque" for an arm controller.
-            if name == "preset":
-                with suppress(KeyError):
-                    raw = preset_by_name(raw).name
-            elif arm is not None:
-                with suppress(KeyError):
-                    raw = _arm_label(name, raw)
-            choice = _dropdown_choice(name, raw, options)
-            if name == "gain_mode":
-                mode = choice
-            out[name] = choice
-        elif kind.startswith("GuiCheckbox"):
-            v = parse_value(raw)
-            if not isinstance(v, bool):
-                raise ParameterError(f"{name} must be true or false (got {raw!r})", name)
-            out[name] = v
-        elif kind.startswith(("GuiSlider", "GuiNumber")):
-            v = parse_value(raw)
-            lo, hi = float(handle.min), float(handle.max)
-            if isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v):
-                raise ParameterError(
-                    f"{name} must be a number in [{lo:g}, {hi:g}] (got {raw!r})", name
-                )
-            if not lo <= v <= hi:
-                raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}] (got {raw!r})", name)
-            out[name] = v
-        else:
-            out[name] = raw
+        row = INPUTS[name]
+        value: Any = _choice_text(name, raw) if row.kind == "choice" else parse_value(raw)
+        out[name] = check(name, value, robot=session.robot_model)
+        if name == "gain_mode":
+            mode = out[name]
     return out
 
 
@@ -304,31 +265,7 @@ def take_shot(
                 if lesson is not None:
                     _open_step(session, step, solved)
                 apply_values(session, checked)
-                if not session.wait_settled(timeout_s):
-                    raise TimeoutError(f"the studio did not compute within {timeout_s:g} s")
-                frame = session.last_frame
-                errors: dict[str, str] = {}
-                if frame is not None:  # the single-joint panels' messages, then the arm's
-                    errors = {**frame.errors, **(frame.arm.errors if frame.arm else {})}
-                if session.robot is None:
-                    note = str(session.panels.anim_note.content).lstrip("⚠ ")
-                    raise RobolabError(f"the robot could not be drawn: {note or 'unknown'}")
-                ready = br.wait_until_ready(
-                    page,
-                    timeout_s=timeout_s,
-                    min_frame=session.frames,
-                    # An invalid input, or an unstable first design, leaves the time plots
-                    # empty: wait for them only when a good frame has been pushed.
-                    time_plots=session.last_good is not None,
-                    allow_error=True,
-                )
-                if session.internal_errors:
-                    raise RuntimeError(
-                        "internal error in the studio:\n" + session.internal_errors[-1]
-                    )
-                out.parent.mkdir(parents=True, exist_ok=True)
-                page.screenshot(path=str(out), animations="disabled", caret="hide")
-                return ShotResult(out, size, ready, errors, session.values())
+                return _capture(session, page, out, size, timeout_s)
             finally:
                 page.context.close()
     finally:
@@ -350,7 +287,7 @@ def _check_lesson_step(lesson: str | None, step: int, solved: bool) -> None:
 
 def _open_step(session: Any, step: int, solved: bool) -> None:
     """Bring the session's lesson pane to ``step`` as a student who did the steps before."""
-    pane = session.lesson_pane
+    pane = _lesson_pane(session)
     if pane is None or pane.lesson is None:
         raise RobolabError("the studio opened without its lesson pane")
     for i in range(step - 1):
@@ -359,6 +296,117 @@ def _open_step(session: Any, step: int, solved: bool) -> None:
     pane.go(step - 1)
     if solved:
         pane.solve()
+
+
+@dataclass(frozen=True)
+class HandoutResult:
+    """What :func:`take_handout` saved."""
+
+    index: Path
+    """The handout page (``index.html``)."""
+    pictures: tuple[Path, ...]
+    """One PNG per step, in step order (``step-01.png``, ...)."""
+    shots: tuple[ShotResult, ...]
+    """What each picture showed."""
+
+
+def _capture(
+    session: Any, page: Any, out: Path, size: tuple[int, int], timeout_s: float
+) -> ShotResult:
+    """Wait until the session's newest frame is drawn in ``page``, then save ``out``
+    (the waits of :func:`take_shot`)."""
+    if not session.wait_settled(timeout_s):
+        raise TimeoutError(f"the studio did not compute within {timeout_s:g} s")
+    frame = session.last_frame
+    errors: dict[str, str] = {}
+    if frame is not None:
+        errors = {**frame.errors, **(frame.arm.errors if frame.arm else {})}
+    if session.pane("scene").robot is None:
+        note = str(session.panels.anim_note.content).lstrip("⚠ ")
+        raise RobolabError(f"the robot could not be drawn: {note or 'unknown'}")
+    ready = br.wait_until_ready(
+        page,
+        timeout_s=timeout_s,
+        min_frame=session.frames,
+        time_plots=session.last_good is not None,
+        allow_error=True,
+    )
+    if session.internal_errors:
+        raise RuntimeError("internal error in the studio:\n" + session.internal_errors[-1])
+    page.screenshot(path=str(out), animations="disabled", caret="hide")
+    return ShotResult(out, size, ready, errors, session.values())
+
+
+def _lesson_pane(session: Any) -> Any:
+    """The session's lesson pane, or None when the studio has no lessons."""
+    try:
+        return session.pane("lesson")
+    except KeyError:
+        return None
+
+
+def take_handout(
+    out_dir: str | Path,
+    lesson: str,
+    *,
+    robot: str | Path | None = None,
+    size: tuple[int, int] = br.DEFAULT_SIZE,
+    scale: float = 1.0,
+    timeout_s: float = 120.0,
+    browser: Any = None,
+    lessons_dir: Path | None = None,
+) -> HandoutResult:
+    """Save a handout of ``lesson`` in ``out_dir``: ``step-NN.png`` per step and
+    ``index.html`` (:func:`robolab.lessons.handout.handout_html`).
+
+    Step N's picture is what ``take_shot(lesson=..., step=N, solved=True)`` shows: one
+    studio and page, the lesson pane taken through the steps in order, each solved ("Show
+    me") before the next opens. ``lessons_dir`` is the lesson folder (default the studio's).
+    Raises as :func:`take_shot` does; a ``.png`` or file ``out_dir`` is a ParameterError.
+    """
+    from ..app import Studio
+    from ..lessons import find_lesson, load_lessons
+    from ..lessons.handout import handout_html
+
+    out_dir = Path(out_dir)
+    if out_dir.suffix.lower() == ".png" or (out_dir.exists() and not out_dir.is_dir()):
+        raise ParameterError(
+            f"--out must name a folder with --all-steps (got {str(out_dir)!r})", "out"
+        )
+    chosen = find_lesson(lesson, load_lessons(lessons_dir))
+    if browser is None:
+        br.require_chromium()
+    studio = Studio(host="127.0.0.1", port=0, robot=robot, lesson=lesson, lessons_dir=lessons_dir)
+    shots: list[ShotResult] = []
+    try:
+        with _browser(browser) as b:
+            page = br.new_page(b, size, scale=scale)
+            try:
+                page.goto(studio.url, timeout=timeout_s * 1000)
+                sessions = studio.wait_sessions(1, timeout=timeout_s)
+                if not sessions:
+                    raise TimeoutError(f"no studio session within {timeout_s:g} s")
+                session = sessions[0]
+                pane = _lesson_pane(session)
+                if pane is None or pane.lesson is None:
+                    raise RobolabError("the studio opened without its lesson pane")
+                chosen = pane.lesson
+                out_dir.mkdir(parents=True, exist_ok=True)
+                for i in range(len(chosen.steps)):
+                    # The steps before were opened and solved in this order, exactly the
+                    # replay _open_step(session, i + 1, solved=True) does from a fresh pane.
+                    pane.go(i)
+                    pane.solve()
+                    out = out_dir / f"step-{i + 1:02d}.png"
+                    shots.append(_capture(session, page, out, size, timeout_s))
+            finally:
+                page.context.close()
+    finally:
+        studio.stop()
+    pictures = tuple(s.path for s in shots)
+    index = out_dir / "index.html"
+    index.write_text(handout_html(chosen, [p.name for p in pictures]), encoding="utf-8")
+    return HandoutResult(index, pictures, tuple(shots))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -428,7 +476,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help='with --lesson: also apply the step\'s "Show me" solution (its check then passes)',
     )
-    parser.add_argument("--out", required=True, metavar="FILE.png", help="PNG file to write")
+    parser.add_argument(
+        "--all-steps",
+        action="store_true",
+        help="with --lesson: a handout, one PNG per step (each solved) and index.html with "
+        "each step's text beside its picture; --out names the folder",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE.png",
+        help="PNG file to write (with --all-steps: the handout's folder)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -442,6 +501,8 @@ def run(args: argparse.Namespace) -> int:
         values = parse_sets(args.sets)
         if args.controller:
             values["controller"] = args.controller
+        if getattr(args, "all_steps", False):
+            return _run_handout(args, size, values)
         result = take_shot(
             args.out,
             robot=args.robot,
@@ -466,4 +527,31 @@ def run(args: argparse.Namespace) -> int:
         print(f"robolab shot: warning: the {panel} panel shows: {msg}", file=sys.stderr)
     w, h = result.size
     print(f"robolab shot: saved {result.path} ({w}x{h}, ready in {result.readiness.seconds:.1f} s)")
+    return 0
+
+
+def _run_handout(args: argparse.Namespace, size: tuple[int, int], values: dict[str, str]) -> int:
+    """``--all-steps``: the handout of ``--lesson`` (errors propagate to :func:`run`)."""
+    if args.lesson is None:
+        raise ParameterError("--all-steps needs --lesson ID", "all_steps")
+    if args.step != 1 or args.solved:
+        raise ParameterError("--all-steps shows every step solved: drop --step/--solved", "step")
+    if values:
+        raise ParameterError("--all-steps takes no --set or --controller", "set")
+    result = take_handout(
+        args.out,
+        args.lesson,
+        robot=args.robot,
+        size=size,
+        scale=args.scale,
+        timeout_s=args.timeout,
+    )
+    for n, shot in enumerate(result.shots, start=1):
+        for panel, msg in shot.errors.items():
+            print(
+                f"robolab shot: warning: step {n}: the {panel} panel shows: {msg}",
+                file=sys.stderr,
+            )
+    w, h = size
+    print(f"robolab shot: saved {result.index} and {len(result.pictures)} pictures ({w}x{h})")
     return 0

@@ -1,4 +1,4 @@
-"""Benchmark of one studio frame: ``python -m robolab.app.bench [--repeat N]``.
+"""Benchmark of one studio frame: ``python -m robolab.tools.bench_studio [--repeat N]``.
 
 Prints the median time of
 - ``compute``: panel values -> Frame (design, analyze, plot data), per preset and controller;
@@ -32,7 +32,7 @@ def _median_ms(fn: Callable[[], object], repeat: int) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one line per case."""
-    ap = argparse.ArgumentParser(prog="python -m robolab.app.bench", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m robolab.tools.bench_studio", description=__doc__)
     ap.add_argument("--repeat", type=int, default=30, help="timed runs per case (default 30)")
     args = ap.parse_args(argv)
 
@@ -40,9 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import viser
 
-    from .model import DEFAULTS, compute, inputs_from_preset
-    from .presets import PRESETS
-    from .session import Session
+    from ..app.model import DEFAULTS, compute, inputs_from_preset
+    from ..app.presets import PRESETS
+    from ..app.session import Session
 
     print(f"robolab studio frame benchmark, median of {args.repeat} runs")
     rows = []

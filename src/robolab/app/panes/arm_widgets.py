@@ -1,10 +1,11 @@
 """The multi-joint robot's widgets: arm controller, targets, Play / Pause / Reset, live chart.
 
 :func:`build_arm_panels` lays them out for one robot inside two folders the studio made for
-them (``Panels.arm_folder`` in the Controller panel, ``Panels.motion_folder`` in the 3D arm
-panel) and returns the handles as :class:`ArmPanels`; it attaches no callbacks (the session
-does). Switching robots removes them (:meth:`ArmPanels.remove`) and builds them again: the
-joint sliders and the chart's series depend on the robot.
+them (``arm_folder`` in the Controller folder, ``motion_folder`` in the 3D arm folder) and
+returns the handles as :class:`ArmPanels`; it attaches no callbacks (the arm pane,
+:mod:`robolab.app.panes.arm`, does). Switching robots removes them (:meth:`ArmPanels.remove`)
+and builds them again: the joint sliders and the chart's series depend on the robot. Labels,
+ranges and choices come from the input table (:mod:`robolab.inputs`).
 """
 
 from __future__ import annotations
@@ -17,24 +18,10 @@ from typing import TYPE_CHECKING, Any
 import viser
 import viser.uplot as vu
 
-from ..core.design import CONTROLLERS
-from . import plots
-from .arm_model import (
-    ARM_CONTROLLERS,
-    CT_MODES,
-    INVERSE_CHOICES,
-    MAX_JOINTS,
-    PATHS,
-    POSITION_ERRORS,
-    TARGET_MODES,
-    canonical,
-    is_gizmo_mode,
-    label_of,
-    target_key,
-    target_range,
-    target_unit,
-)
-from .panels import Echo, LogField, empty_plot
+from ...inputs import MAX_JOINTS, canonical, target_key, target_range, target_unit
+from .. import plots
+from ..arm_plan import is_gizmo_mode
+from ..widgets import Echo, LogField, empty_plot, input_widget
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -129,25 +116,13 @@ def build_arm_panels(
         handles.append(h)
         return h
 
-    def dropdown(key: str, label: str, choices: tuple[tuple[str, str], ...], hint: str) -> None:
-        opts = tuple(lab for _k, lab in choices)
-        try:
-            init = label_of(key, values.get(key))
-        except KeyError:
-            init = opts[0]
-        inputs[key] = keep(gui.add_dropdown(label, opts, initial_value=init, hint=hint))
+    def dropdown(key: str, hint: str) -> None:
+        inputs[key] = keep(input_widget(gui, key, values.get(key), hint=hint))
 
-    def slider(key: str, label: str, lo: float, hi: float, step: float, hint: str, **kw) -> None:
-        v = values.get(key)
-        try:
-            init = float(v)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            init = lo
-        init = min(max(init, lo), hi) if math.isfinite(init) else lo
-        inputs[key] = keep(gui.add_slider(label, lo, hi, step, init, hint=hint, **kw))
+    slider = dropdown
 
-    def log_field(key: str, label: str, unit: str, exps: tuple[int, int], hint: str) -> None:
-        f = LogField(gui, key, label, unit, str(values.get(key)), exps, hint=hint, echo=echo)
+    def log_field(key: str, hint: str) -> None:
+        f = LogField.of(gui, key, values.get(key), echo)
         keep(f.text)
         keep(f.slider)
         fields[key] = f
@@ -155,99 +130,62 @@ def build_arm_panels(
     with arm_folder:
         dropdown(
             "arm_controller",
-            "Arm controller",
-            ARM_CONTROLLERS,
             "Independent joint: one P/PD/PID loop per motor (176.4). Computed torque: cancel "
             "the dynamics with the model (176.49-176.51). Cartesian: errors in task space "
             "(176.52-176.54).",
         )
-        ij = gui.add_dropdown(
-            "Joint loops",
-            CONTROLLERS,
-            initial_value=str(values.get("ij_structure", "PD")).upper()
-            if str(values.get("ij_structure", "PD")).upper() in CONTROLLERS
-            else "PD",
+        structure = str(values.get("ij_structure", "PD")).strip().upper()
+        ij = input_widget(
+            gui,
+            "ij_structure",
+            structure if structure in ("P", "PD", "PID") else "PD",
             hint="Structure of every joint's loop, designed like the single joint of the "
             "Design tab with J_l = D_ii(θ) (176.18-176.48).",
         )
         inputs["ij_structure"] = keep(ij)
         dropdown(
             "ct_mode",
-            "Computed-torque form",
-            CT_MODES,
             "176.49 fed forward on the "
             "desired path, or the inverse-dynamics law 176.50 with its error dynamics "
             "176.51.",
         )
         dropdown(
             "cart_inverse",
-            "Jacobian inverse",
-            INVERSE_CHOICES,
             "J# of 176.53: the exact inverse needs a square, non-singular J; the others also "
             "work for redundant arms and near singularities.",
         )
         slider(
             "damping",
-            "Damping λ",
-            0.0,
-            0.5,
-            0.005,
             "Damped least squares J^T (J J^T + λ² I)^-1; the SR inverse damps with up to λ "
             "only near singularities.",
         )
         dropdown(
             "position_error",
-            "Position error",
-            POSITION_ERRORS,
             "The chapter prints e_p = θ_d − θ; the Cartesian error is p_d − p (errata).",
         )
         slider(
             "payload_error_pct",
-            "Model error: payload [%]",
-            -90.0,
-            200.0,
-            1.0,
             "How wrong the controller's model of the last link (the payload) is; the robot "
             "keeps its true masses.",
         )
         slider(
             "inertia_error_pct",
-            "Model error: all links [%]",
-            -90.0,
-            200.0,
-            1.0,
             "How wrong the controller's masses and inertias of every link are.",
         )
         slider(
             "arm_overshoot_pct",
-            "Error dynamics M_p [%]",
-            0.5,
-            40.0,
-            0.1,
             "Overshoot of the desired error dynamics (176.13); K_P = ω_nd², K_D = 2 ζ_d ω_nd.",
         )
         log_field(
             "arm_settling_time",
-            "Error dynamics t_s",
-            "s",
-            (-2, 1),
             "2 % settling time of the desired error dynamics (176.14).",
         )
         log_field(
             "gear_ratio",
-            "Gear ratio N",
-            "",
-            (0, 3),
             "N = motor speed / link speed of every joint (r = 1/N). Rotor inertia N² J_m "
             "dominates D_ii(θ) at high N; a low N lets the coupling hurt.",
         )
-        inputs["saturate"] = keep(
-            gui.add_checkbox(
-                "Saturate at effort limits",
-                bool(values.get("saturate", True)),
-                hint="Clip each joint's torque at its URDF effort limit (off: unlimited).",
-            )
-        )
+        dropdown("saturate", "Clip each joint's torque at its URDF effort limit (off: unlimited).")
         controller_readout = keep(gui.add_markdown(""))
         inertia_folder = keep(gui.add_folder("Effective inertia", expand_by_default=False))
         with inertia_folder:
@@ -279,38 +217,39 @@ def build_arm_panels(
         )
         slider(
             "speed",
-            "Playback speed",
-            0.05,
-            2.0,
-            0.05,
             "Simulated seconds per second: below 1 is slow motion (the simulation stays at 1 kHz).",
         )
         dropdown(
             "target_mode",
-            "Target",
-            TARGET_MODES,
             "Set the goal with one slider per joint, or drag the 3D gizmo at the end "
             "effector (inverse kinematics finds the joint target).",
         )
         dropdown(
             "path",
-            "Trajectory",
-            PATHS,
             "Point to point: quintic in joint space (rest to rest). Straight line: the end "
             "effector moves along a line in Cartesian space. Step: the set point jumps.",
         )
-        slider("move_time", "Move time [s]", 0.2, 10.0, 0.1, "Duration of each move.")
+        slider("move_time", "Duration of each move.")
         for j in range(min(robot.nv, MAX_JOINTS)):
             unit, _f = target_unit(robot, j)
             lo, hi = target_range(robot, j)
             step = 0.001 if unit == "m" else 0.5
-            slider(
-                target_key(j),
-                f"{robot.joint_names[j]} [{unit}]",
-                round(lo, 3),
-                round(hi, 3),
-                step,
-                f"Target of joint {robot.joint_names[j]!r} (limits of the URDF).",
+            # Inward to the slider's 3 decimals, so both ends are accepted targets.
+            lo, hi = math.ceil(lo * 1e3) / 1e3, math.floor(hi * 1e3) / 1e3
+            try:
+                init = float(values.get(target_key(j)))  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                init = lo
+            init = min(max(init, lo), hi) if math.isfinite(init) else lo
+            inputs[target_key(j)] = keep(
+                gui.add_slider(
+                    f"{robot.joint_names[j]} [{unit}]",
+                    lo,
+                    hi,
+                    step,
+                    init,
+                    hint=f"Target of joint {robot.joint_names[j]!r} (limits of the URDF).",
+                )
             )
         result = keep(gui.add_markdown(""))
     return ArmPanels(

@@ -1,4 +1,4 @@
-"""Frame-rate benchmark of the live arm: ``python -m robolab.app.bench_arm``.
+"""Frame-rate benchmark of the live arm: ``python -m robolab.tools.bench_arm_studio``.
 
 Starts a real studio (:class:`robolab.app.Studio`) and connects N headless websocket clients
 that speak viser's protocol like the browser does (they send the camera message that makes
@@ -99,8 +99,8 @@ def _baseline(robot_name: str, repeat: int) -> tuple[float, float]:
     import viser
     from viser.extras import ViserUrdf
 
-    from .arm_model import robot_by_name
-    from .scene import _URDF_LOCK, RobotView
+    from ..app.arm_plan import robot_by_name
+    from ..app.scene import _URDF_LOCK, RobotView
 
     robot = robot_by_name(robot_name)
     with contextlib.redirect_stdout(io.StringIO()):
@@ -135,7 +135,7 @@ def _baseline(robot_name: str, repeat: int) -> tuple[float, float]:
 
 
 def _run(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> dict[str, float]:
-    from .arm_runner import FPS
+    from ..app.arm_runner import FPS
 
     clients = [HeadlessClient(studio.url) for _ in range(n)]
     try:
@@ -147,21 +147,23 @@ def _run(studio: Any, n: int, seconds: float, settings: dict[str, Any]) -> dict[
         for s in sessions:
             if not s.wait_settled(120):
                 raise RuntimeError("a session did not settle")
-            s.on_arm_reset()
-            s.runner.idle(30)
+            s.pane("arm").on_reset()
+            s.pane("arm").runner.idle(30)
         for s in sessions:
-            s.on_arm_play()
+            s.pane("arm").on_play()
         time.sleep(0.5)  # every runner is ticking
-        f0 = [s.animation_frames for s in sessions]
+        f0 = [s.pane("arm").runner.frames for s in sessions]
         c0 = [c.counts() for c in clients]
         cpu0, t0 = time.process_time(), time.perf_counter()
         time.sleep(seconds)
         cpu1, t1 = time.process_time(), time.perf_counter()
-        f1 = [s.animation_frames for s in sessions]
+        f1 = [s.pane("arm").runner.frames for s in sessions]
         c1 = [c.counts() for c in clients]
         for s in sessions:
-            s.runner.pause()
-        errors = [e for s in sessions for e in (s.internal_errors + s.runner.internal_errors)]
+            s.pane("arm").runner.pause()
+        errors = [
+            e for s in sessions for e in (s.internal_errors + s.pane("arm").runner.internal_errors)
+        ]
         if errors:
             raise RuntimeError("internal error in a session:\n" + errors[-1])
         dt = t1 - t0
@@ -195,7 +197,7 @@ def _browser(
 ) -> list[tuple[float, float, float]]:
     """Per Chromium page while the arms play: (animation frames/s its session pushed,
     websocket messages/s the page received, frames/s the page rendered)."""
-    from ..tools import browser as br
+    from . import browser as br
 
     with br.chromium_browser() as chromium:
         pages: list[Any] = []
@@ -221,22 +223,22 @@ def _browser(
             for s, page in zip(sessions, pages, strict=True):
                 s.wait_settled(180)
                 br.wait_until_ready(page, timeout_s=300, min_frame=s.frames)
-                s.on_arm_reset()
-                s.runner.idle(30)
+                s.pane("arm").on_reset()
+                s.pane("arm").runner.idle(30)
             for s in sessions:
-                s.on_arm_play()
+                s.pane("arm").on_play()
             pages[0].wait_for_timeout(500)
-            f0 = [s.animation_frames for s in sessions]
+            f0 = [s.pane("arm").runner.frames for s in sessions]
             m0 = [box[0] for box in received]
             r0 = [page.evaluate(_RENDER_FRAME_JS) for page in pages]
             t0 = time.perf_counter()
             pages[0].wait_for_timeout(1000.0 * seconds)  # keeps Playwright's events flowing
             dt = time.perf_counter() - t0
-            f1 = [s.animation_frames for s in sessions]
+            f1 = [s.pane("arm").runner.frames for s in sessions]
             m1 = [box[0] for box in received]
             r1 = [page.evaluate(_RENDER_FRAME_JS) for page in pages]
             for s in sessions:
-                s.runner.pause()
+                s.pane("arm").runner.pause()
             return [
                 ((f1[i] - f0[i]) / dt, (m1[i] - m0[i]) / dt, (r1[i] - r0[i]) / dt) for i in range(n)
             ]
@@ -248,7 +250,9 @@ def _browser(
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one line per session count."""
-    ap = argparse.ArgumentParser(prog="python -m robolab.app.bench_arm", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m robolab.tools.bench_arm_studio", description=__doc__
+    )
     ap.add_argument("--robot", default="panda", help="catalogue robot (default panda)")
     ap.add_argument(
         "--sessions", default="1,4", help="comma-separated session counts (default 1,4)"
@@ -268,8 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     counts = [int(x) for x in args.sessions.split(",") if x.strip()]
 
-    from .arm_runner import FPS
-    from .server import Studio
+    from ..app.arm_runner import FPS
+    from ..app.server import Studio
 
     naive_ms, fast_ms = _baseline(args.robot, 200)
     print(f"robolab live-arm benchmark: {args.robot}, {args.controller}, 1 kHz simulation")

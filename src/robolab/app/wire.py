@@ -1,0 +1,115 @@
+"""The smallest honest form of plot data for the websocket (issue: a class shares one Wi-Fi).
+
+viser sends numpy arrays as raw, uncompressed buffers (4 KB for 500 float64 samples, whatever
+they hold) and everything else as zstd-compressed msgpack. So a chart is sent as:
+
+- the curves that carry information as float32 arrays (7 significant digits: far below a
+  pixel), on a subset of the samples chosen where the curves bend (:func:`keep_indices`:
+  sample density grows with the square root of the curvature, which spreads the error of
+  straight-line interpolation evenly; a few hundred samples become ~150);
+- constant lines (limits, bands) and marker series (one sample, the rest gaps) as plain
+  lists, with ``None`` for a gap: msgpack + zstd shrink them to a few bytes. uPlot skips
+  ``null`` samples (gaps) and leaves them out of its auto range, as it did NaN markers;
+- a series that only repeats another one (the clipped-amplifier curve when no saturation is
+  simulated; it is drawn under the response) as all gaps.
+
+Pure numpy; :mod:`robolab.app.send` puts the result on the wire.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CHART_BUDGET", "WireSeries", "chart", "keep_indices"]
+
+CHART_BUDGET = 160
+"""Samples per chart on the wire (the charts are ~500 px wide)."""
+
+WireSeries = Any
+"""One series on the wire: a float32 array, or a list of floats and None."""
+
+
+def keep_indices(
+    x: np.ndarray,
+    curves: Sequence[np.ndarray],
+    budget: int = CHART_BUDGET,
+    forced: Sequence[int] = (),
+) -> np.ndarray:
+    """About ``budget`` sorted sample indices that keep ``curves`` (over ``x``) looking the same.
+
+    Each curve is scaled to the common y range and x to [0, 1]; a sample's weight is the
+    arc length of its segment plus the square root of its largest second difference, and
+    an index is kept each time the running weight passes a multiple of total/budget. First,
+    last and ``forced`` indices (peaks, markers) are always kept. Non-finite samples are
+    kept too (they break a line; dropping one would join its neighbours).
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    extra = [i for i in forced if 0 <= i < n]
+    if n <= budget or n < 3:
+        return np.arange(n)
+    Y = np.vstack([np.asarray(c, dtype=float) for c in curves]) if curves else np.zeros((1, n))
+    bad = ~np.all(np.isfinite(Y), axis=0)
+    Yf = np.where(np.isfinite(Y), Y, 0.0)
+    span = float(np.ptp(Yf)) or 1.0
+    Yn = Yf / span
+    xr = float(x[-1] - x[0]) or 1.0
+    xn = (x - x[0]) / xr
+    seg = np.hypot(np.diff(xn), np.abs(np.diff(Yn, axis=1)).max(axis=0))
+    curv = np.zeros(n)
+    curv[1:-1] = np.sqrt(np.abs(Yn[:, :-2] - 2.0 * Yn[:, 1:-1] + Yn[:, 2:]).max(axis=0))
+    w = curv.copy()
+    w[1:] += seg
+    total = float(w.sum())
+    if not total > 0:
+        idx = np.linspace(0, n - 1, budget).round().astype(int)
+    else:
+        cum = np.cumsum(w) * (budget / total)
+        step = np.floor(cum)
+        idx = np.nonzero(np.diff(step, prepend=-1.0) > 0)[0]
+    more = np.nonzero(bad)[0]
+    return np.unique(np.concatenate([idx, [0, n - 1], np.asarray(extra, dtype=int), more]))
+
+
+def _as_list(a: np.ndarray) -> list[float | None]:
+    return [None if v != v or v in (np.inf, -np.inf) else v for v in a.tolist()]
+
+
+def chart(
+    data: Sequence[np.ndarray],
+    *,
+    constants: Sequence[int] = (),
+    markers: Sequence[int] = (),
+    shadows: dict[int, int] | None = None,
+    budget: int = CHART_BUDGET,
+) -> tuple[WireSeries, ...]:
+    """Wire form of a uPlot chart ``data`` = (x, y_1, ...).
+
+    ``constants``: series that hold one value (sent as lists); ``markers``: series that are
+    gaps but for a few samples (their samples are kept, sent as lists with None);
+    ``shadows``: {series: series it repeats when unchanged}, sent as all gaps when equal.
+    The other series are the curves that choose the samples and go as float32.
+    """
+    arrays = [np.asarray(a, dtype=float) for a in data]
+    x = arrays[0]
+    shadows = shadows or {}
+    hidden = {i for i, j in shadows.items() if np.array_equal(arrays[i], arrays[j])}
+    plain = set(constants) | set(markers) | hidden
+    curves = [arrays[i] for i in range(1, len(arrays)) if i not in plain]
+    forced: list[int] = []
+    for i in markers:
+        forced += np.nonzero(np.isfinite(arrays[i]))[0].tolist()
+    idx = keep_indices(x, curves, budget, forced)
+    out: list[WireSeries] = [x[idx].astype(np.float32)]
+    for i in range(1, len(arrays)):
+        a = arrays[i][idx]
+        if i in hidden:
+            out.append([None] * idx.size)
+        elif i in constants or i in markers:
+            out.append(_as_list(a))
+        else:
+            out.append(a.astype(np.float32))
+    return tuple(out)
