@@ -1,0 +1,97 @@
+"""What a server process tree costs, read from Linux's /proc: CPU time, resident memory, load.
+
+A studio may be one process or several (``robolab serve --workers N``), so every figure is
+summed over the process and all its descendants, found by walking the parent ids of
+/proc/*/stat. Nothing here needs privileges beyond reading /proc of one's own processes.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["TreeSample", "descendants", "loadavg", "sample_tree"]
+
+_PROC = Path("/proc")
+_TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+@dataclass(frozen=True)
+class TreeSample:
+    """One reading of a process tree."""
+
+    pids: tuple[int, ...]
+    """The root pid and every live descendant, root first."""
+    cpu_s: float
+    """utime + stime of those processes, summed [s] (a process that exited is not counted)."""
+    rss_bytes: int
+    """Resident set size (VmRSS), summed [bytes]."""
+
+
+def _stat_fields(pid: int) -> list[str] | None:
+    try:
+        text = (_PROC / str(pid) / "stat").read_text()
+    except OSError:
+        return None
+    # The command name (field 2) is in parentheses and may hold spaces: split after it.
+    close = text.rfind(")")
+    return text[close + 2 :].split()
+
+
+def descendants(root: int) -> list[int]:
+    """``root`` and every process whose parent chain reaches it (root first)."""
+    children: dict[int, list[int]] = {}
+    for entry in _PROC.iterdir():
+        if not entry.name.isdigit():
+            continue
+        fields = _stat_fields(int(entry.name))
+        if fields is None:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry.name))  # field 4: ppid
+    out: list[int] = []
+    todo = [root]
+    while todo:
+        pid = todo.pop()
+        if pid in out:
+            continue
+        out.append(pid)
+        todo.extend(children.get(pid, ()))
+    return out
+
+
+def _rss(pid: int) -> int:
+    try:
+        for line in (_PROC / str(pid) / "status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def sample_tree(root: int) -> TreeSample | None:
+    """CPU and memory of ``root`` and its descendants now; None when ``root`` is gone."""
+    if _stat_fields(root) is None:
+        return None
+    pids = descendants(root)
+    cpu = 0
+    rss = 0
+    live: list[int] = []
+    for pid in pids:
+        fields = _stat_fields(pid)
+        if fields is None:
+            continue
+        live.append(pid)
+        # After the ")" split, utime and stime (fields 14, 15 of stat) are at 11 and 12.
+        cpu += int(fields[11]) + int(fields[12])
+        rss += _rss(pid)
+    return TreeSample(pids=tuple(live), cpu_s=cpu / _TICKS, rss_bytes=rss)
+
+
+def loadavg() -> str:
+    """/proc/loadavg as one line ("1.94 1.72 1.10 5/171 13369"), or "" when unreadable."""
+    try:
+        return (_PROC / "loadavg").read_text().strip()
+    except OSError:
+        return ""
