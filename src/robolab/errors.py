@@ -74,19 +74,15 @@ def check_number(
     states the interval, the unit and the value, e.g.
     ``"K_t must be a finite number in (0, 1e+06] N m/A (got nan)"``.
     """
-    lo = "(" if (low is None or low_open) else "["
-    hi = ")" if (high is None or high_open) else "]"
-    interval = (
-        f"{lo}{'-inf' if low is None else _fmt(low)}, {'inf' if high is None else _fmt(high)}{hi}"
-    )
-    unit_txt = f" {unit}" if unit else ""
     try:
         if isinstance(value, bool):
             raise TypeError
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise ParameterError(
-            f"{field} must be a finite number in {interval}{unit_txt} (got {value!r})", field
+            f"{field} must be a finite number in {_interval(low, high, low_open, high_open)}"
+            f"{f' {unit}' if unit else ''} (got {value!r})",
+            field,
         ) from None
     ok = math.isfinite(x)
     if ok and low is not None:
@@ -94,7 +90,18 @@ def check_number(
     if ok and high is not None:
         ok = x < high if high_open else x <= high
     if not ok:
+        # The message is written only when it is needed: this runs on every slider event.
         raise ParameterError(
-            f"{field} must be a finite number in {interval}{unit_txt} (got {_fmt(x)})", field
+            f"{field} must be a finite number in {_interval(low, high, low_open, high_open)}"
+            f"{f' {unit}' if unit else ''} (got {_fmt(x)})",
+            field,
         )
     return x
+
+
+def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    lo = "(" if (low is None or low_open) else "["
+    hi = ")" if (high is None or high_open) else "]"
+    return (
+        f"{lo}{'-inf' if low is None else _fmt(low)}, {'inf' if high is None else _fmt(high)}{hi}"
+    )

@@ -19,6 +19,7 @@ disturbance responses.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
@@ -28,18 +29,19 @@ from ..errors import AnalysisError, ParameterError, check_number
 from .design import Gains
 from .locus import Asymptotes as Asymptotes
 from .locus import Locus as Locus
-from .locus import check_n_gains, pmul, ptrim, root_locus, roots
+from .locus import _trimmed, check_n_gains, pmul, root_locus_quiet, rootlist
 from .motor import Motor, Plant
 from .response import (
     T_FINAL_MAX,
     choose_t_final,
+    controller_polys,
     dc_gain,
     grid_modes,
     hermite_is_exact,
     loop_model,
     loop_polys,
     modal_coefficients,
-    modal_eval,
+    modal_eval_quiet,
     modal_exact,
     peak_of,
     plant_model,
@@ -62,6 +64,12 @@ __all__ = [
 
 N_SAMPLES_RANGE = (10, 100_000)
 """Allowed number of time samples."""
+
+# The ufunc reductions behind ndarray.all/max/min, called directly: the methods reach them
+# through numpy's Python-level wrappers, ~1 us a call on this machine (analyze() is timed).
+_all = np.logical_and.reduce
+_max = np.maximum.reduce
+_min = np.minimum.reduce
 
 
 _NAN_METRICS = StepMetrics(
@@ -125,7 +133,11 @@ def _fmt_pole(p: complex) -> str:
 
 
 def _finite(name: str, a: np.ndarray) -> None:
-    if not np.isfinite(a).all():
+    # a finite sum means finite samples (one reduction); an inf/nan sum is checked in full
+    # (finite samples can overflow the sum)
+    if not math.isfinite(float(np.add.reduce(a, axis=None))) and not _all(
+        np.isfinite(a), axis=None
+    ):
         raise AnalysisError(
             f"the {name} is not finite (overflow): the loop's numbers are too extreme "
             "to simulate; check the motor constants and gains"
@@ -194,11 +206,13 @@ def _analyze(
 
     model = plant_model(system, full)
     num, den, char, dnum = loop_polys(model, gains)
-    poles = roots(char)
-    zeros = roots(num)
-    if not (np.isfinite(poles).all() and np.isfinite(zeros).all()):
+    # roots(char) and roots(num) as lists of Python complex (tiny: plain Python is faster)
+    pole_list = rootlist(_trimmed(char))
+    zero_list = rootlist(_trimmed(num))
+    poles = np.array(pole_list, dtype=complex)
+    if not (all(map(cmath.isfinite, pole_list)) and all(map(cmath.isfinite, zero_list))):
         raise AnalysisError("the closed-loop poles are not finite: check the motor and gains")
-    stable = bool(char[-1] != 0.0 and (poles.real < 0.0).all())
+    stable = bool(char[-1] != 0.0 and all(p.real < 0.0 for p in pole_list))
     warnings: list[str] = []
     if not num:
         warnings.append("all controller gains are zero: there is no feedback, the loop is open")
@@ -207,7 +221,7 @@ def _analyze(
         d_final = dc_gain(dnum, char)
     else:
         y_final = d_final = math.nan
-        worst = max(poles, key=lambda p: p.real) if poles.size else 0j
+        worst = max(pole_list, key=lambda p: p.real) if pole_list else 0j
         kind = "unstable" if worst.real > 0.0 else "marginally stable"
         warnings.append(
             f"the closed loop is {kind} (pole at {_fmt_pole(complex(worst))} 1/s, not in the "
@@ -215,12 +229,14 @@ def _analyze(
             + (" and the response grows without bound" if worst.real > 0.0 else "")
         )
 
-    locus = root_locus(num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zeros)
+    locus = root_locus_quiet(
+        num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zero_list
+    )
 
     # every response as an exact sum of modes when the poles allow it, else exact ZOH
-    vnum = pmul(ptrim(gains.num), model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
+    vnum = pmul(controller_polys(gains)[0], model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
     nums = [num, vnum, dnum]
-    modes = modal_coefficients(poles, char, nums)
+    modes = modal_coefficients(pole_list, char, nums)
 
     # -- time grid ----------------------------------------------------------------------
     if t_final is None:
@@ -252,7 +268,7 @@ def _analyze(
         t = _grid(tf, n)
         k = 3 if with_dist else 2
         if modes is not None:
-            rows = modal_eval(modes, slice(0, k), t)
+            rows = modal_eval_quiet(modes, slice(0, k), t)
         else:
             loop = loop_model(model, gains)
             sim = simulate(loop, tf, n, ("ref", "dist") if with_dist else ("ref",))
@@ -302,7 +318,7 @@ def _analyze(
 
     # -- voltage: the regular part of e_m; the impulse K_D at t = 0 is reported apart ------
     e, de = val[1], der[1]
-    sign = 1.0 if e.max() >= -e.min() else -1.0
+    sign = 1.0 if _max(e) >= -_min(e) else -1.0
     _, e_pk = peak_of(t, e, de, sign, exact_for(1, t_ref))
     voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
 
@@ -312,12 +328,12 @@ def _analyze(
     else:
         td = _grid(t_dist, n)
         if modes is not None:
-            rows_d = modal_eval(modes, slice(2, 3), td)
+            rows_d = modal_eval_quiet(modes, slice(2, 3), td)
         else:
             rows_d = simulate(loop_model(model, gains), t_dist, n, ("dist",))[:2, :, 0]
         _finite("disturbance response", rows_d)
         yd, dyd = rows_d[0], rows_d[1]
-    sign = 1.0 if yd.max() >= -yd.min() else -1.0
+    sign = 1.0 if _max(yd) >= -_min(yd) else -1.0
     d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact_for(2, t_dist))
     disturbance = Disturbance(
         t=td,
@@ -331,8 +347,8 @@ def _analyze(
     return Analysis(
         gains=gains,
         full=model.full,
-        poles=tuple(complex(p) for p in poles),
-        zeros=tuple(complex(z) for z in zeros),
+        poles=tuple(pole_list),
+        zeros=tuple(zero_list),
         stable=stable,
         locus=locus,
         t=t,

@@ -200,7 +200,7 @@ def _design(plant: Plant, spec: Spec, name: str, extra_pole: float | None, p_mat
         zeta_reached = 1.0 / (2.0 * wn_reached * Tm)  # 176.23
         sigma_reached = 1.0 / (2.0 * Tm)
         disc = complex(sigma_reached**2 - wn_reached**2) ** 0.5
-        poles = (-sigma_reached + disc, -sigma_reached - disc)
+        poles: tuple[complex, ...] = (-sigma_reached + disc, -sigma_reached - disc)
         if sigma_reached < sigma * (1 - 1e-9):
             warnings.append(
                 f"P control fixes zeta w_n = 1/(2 T_m) = {sigma_reached:.4g} 1/s; the spec needs "

@@ -16,7 +16,7 @@ between neighbouring gains by scoring all d! permutations at once (:func:`match_
 
 from __future__ import annotations
 
-import contextlib
+import cmath
 import itertools
 import math
 from dataclasses import dataclass
@@ -35,6 +35,7 @@ __all__ = [
     "match_t",
     "poly_roots",
     "root_locus",
+    "root_locus_quiet",
     "rootlist",
     "roots",
     "roots_t",
@@ -145,7 +146,7 @@ def padd(p: Poly, q: Poly, beta: float = 1.0) -> Poly:
 def pder(p: Poly) -> Poly:
     """Derivative."""
     n = len(p) - 1
-    return tuple(c * (n - i) for i, c in enumerate(p[:-1]))
+    return tuple([c * (n - i) for i, c in enumerate(p[:-1])])
 
 
 def pval(p: Poly, s: complex) -> complex:
@@ -250,16 +251,39 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     t = -(b1 + sign(b1) sqrt(disc))/2 and b2/t (im = 0); complex ones -b1/2 +/- j sqrt(-disc)/2
     (an exactly conjugate pair).
     """
-    disc = b1 * b1 - 4.0 * b2
-    real = disc >= 0.0
-    sq = np.sqrt(np.abs(disc))
-    t = -0.5 * (b1 + np.copysign(sq, b1))
-    half = -0.5 * b1
+    # (written in place with 0-d constants, the _K arrays: the same operations as
+    # disc = b1^2 - 4 b2, t = -0.5 (b1 + sign(b1) sqrt|disc|), half = -0.5 b1)
+    disc = b1 * b1
+    disc -= b2 * _K4
+    real = disc >= _K0
+    sq = np.abs(disc)
+    np.sqrt(sq, out=sq)
+    t = np.copysign(sq, b1)
+    t += b1
+    t *= _KM_HALF
+    half = b1 * _KM_HALF
     re1 = np.where(real, t, half)
     # t = 0 only for b1 = b2 = 0: a double root at 0 (b2 / t would be 0/0)
-    re2 = np.where(real & (t != 0.0), b2 / t, half)
-    im = np.where(real, 0.0, 0.5 * sq)
-    return re1, re2, im
+    ok = t != _K0
+    ok &= real
+    re2 = np.where(ok, b2 / t, half)
+    sq *= _K_HALF
+    np.copyto(sq, 0.0, where=real)
+    return re1, re2, sq
+
+
+# 0-d float arrays as constants of the batched kernels: numpy meets a 0-d array on its
+# array-array fast path, while a Python float is converted on every operation; with the
+# temporaries written in place (out=, +=) this about halves the cost of a 300-column kernel
+# (the root locus of analyze()), values unchanged.
+_K0 = np.array(0.0)
+_K_HALF = np.array(0.5)
+_KM_HALF = np.array(-0.5)
+_K_THIRD = np.array(1.0 / 3.0)
+_K4 = np.array(4.0)
+_K1E4 = np.array(1e4)
+_K_INV = {d: np.array(1.0 / d) for d in range(2, 5)}
+_K_JUMP = np.array(JUMP_REFINE)
 
 
 _SQRT3_2 = 0.5 * math.sqrt(3.0)
@@ -287,32 +311,45 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
         t0 = two_m * np.cos(theta)  # largest
         t2 = two_m * np.cos(theta + _TWO_PI_3)  # smallest
         t[idx] = np.where(np.abs(t0 - sh) >= np.abs(t2 - sh), t0, t2)
-    r = t - a3
+    r = t
+    r -= a3  # t is this function's own array
     rr = r * r
-    ab = np.abs(b)
-    polish = rr * 1e4 < ab
-    if polish.any():
-        idx = np.flatnonzero(polish)
+    polish = rr * _K1E4
+    polish = polish < np.abs(b)
+    idx = polish.nonzero()[0]
+    if idx.size:
         ri, ai, bi, ci = r[idx], a[idx], b[idx], c[idx]
+        ai2 = 2.0 * ai
         for _ in range(2):
             f = ((ri + ai) * ri + bi) * ri + ci
-            df = (3.0 * ri + 2.0 * ai) * ri + bi
-            ri = np.where(df != 0.0, ri - f / np.where(df != 0.0, df, 1.0), ri)
+            df = (3.0 * ri + ai2) * ri + bi
+            # a Newton step where f' != 0, none (a zero step) elsewhere
+            ri = ri - np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
         r[idx] = ri
         rr = r * r
-    big = rr * np.abs(r) > np.abs(c)
-    q1f = a + r
-    q0b = -c / r
-    q1 = np.where(big, (q0b - b) / r, q1f)
-    q0 = np.where(big, q0b, b + r * q1f)
+    # backward deflation (q0 = -c/r, q1 = (q0 - b)/r) where r is the largest root,
+    # forward (q1 = a + r, q0 = b + r q1) elsewhere
+    big = np.abs(r)
+    big *= rr
+    big = big > np.abs(c)
+    q1 = a + r
+    q0 = r * q1
+    q0 += b
+    q0b = c / r
+    np.negative(q0b, out=q0b)
+    q1b = q0b - b
+    q1b /= r
+    np.copyto(q1, q1b, where=big)
+    np.copyto(q0, q0b, where=big)
     re1, re2, im = _quadratic(q1, q0)
     out = np.empty((3, n), dtype=complex)
-    out.real[0] = r
-    out.imag[0] = 0.0
-    out.real[1] = re1
-    out.real[2] = re2
-    out.imag[1] = im
-    out.imag[2] = -im
+    v = out.view(np.float64)  # (3, 2n): real and imaginary parts interleaved
+    v[0, ::2] = r
+    v[0, 1::2] = 0.0
+    v[1, ::2] = re1
+    v[2, ::2] = re2
+    v[1, 1::2] = im
+    np.negative(im, out=v[2, 1::2])
     return out
 
 
@@ -334,17 +371,46 @@ def _cardano(
     D < 0 (three real roots) and there Viete's m = sqrt(-P) and theta, the roots being
     2 m cos(theta - 2 pi k/3).
     """
-    a3 = a * (1.0 / 3.0)
+    # in place with 0-d constants (the _K arrays), the same operations as
+    # P = b/3 - (a/3)^2, Q = c/2 + (a/3) ((a/3)^2 - b/2), D = Q^2 + P^3, t = u - P/u and
+    # u = cbrt(-Q - sign(Q) sqrt|D|), the argument formed as -(Q + sign(Q) sqrt|D|)
+    # (the same float: rounding is symmetric, negation exact)
+    a3 = a * _K_THIRD
     aa = a3 * a3
-    big_p = b * (1.0 / 3.0) - aa
-    big_q = 0.5 * c + a3 * (aa - 0.5 * b)
-    disc = big_q * big_q + big_p * big_p * big_p
-    u = np.cbrt(-big_q - np.copysign(np.sqrt(np.abs(disc)), big_q))
-    t = u - big_p / u
-    idx = np.flatnonzero(disc < 0.0)
+    big_p = b * _K_THIRD
+    big_p -= aa
+    tmp = b * _K_HALF
+    np.subtract(aa, tmp, out=tmp)
+    tmp *= a3
+    big_q = c * _K_HALF
+    big_q += tmp
+    disc = big_q * big_q
+    tmp = big_p * big_p
+    tmp *= big_p
+    disc += tmp
+    u = np.abs(disc)
+    np.sqrt(u, out=u)
+    np.copysign(u, big_q, out=u)
+    u += big_q
+    np.negative(u, out=u)
+    np.cbrt(u, out=u)
+    t = big_p / u
+    np.subtract(u, t, out=t)
+    idx = (disc < _K0).nonzero()[0]
     if idx.size:
-        m = np.sqrt(-big_p[idx])
-        theta = np.arccos(np.clip(-big_q[idx] / (m * m * m), -1.0, 1.0)) * (1.0 / 3.0)
+        m = big_p[idx]
+        np.negative(m, out=m)
+        np.sqrt(m, out=m)
+        x = big_q[idx]
+        np.negative(x, out=x)
+        m3 = m * m
+        m3 *= m
+        x /= m3
+        # np.minimum(np.maximum(.)) is np.clip without its Python wrapper (same values, NaN too)
+        np.maximum(x, -1.0, out=x)
+        np.minimum(x, 1.0, out=x)
+        theta = np.arccos(x, out=x)
+        theta *= 1.0 / 3.0
     else:
         m = theta = idx.astype(float)
     return a3, t, idx, m, theta
@@ -357,7 +423,9 @@ def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Ferrari: with y = x + b1/4, y^4 + p y^2 + q y + r = (y^2 + al y + be)(y^2 - al y + ga),
     A = al^2 the largest real root of A^3 + 2p A^2 + (p^2 - 4r) A - q^2 (>= 0), be, ga =
     (p + A -/+ q/al)/2. The shift costs small roots of badly scaled rows their relative
-    accuracy, so two Newton steps on the undepressed quartic follow. A row is bad (for the
+    accuracy, so three Newton steps on the undepressed quartic follow (two were not enough for a
+    complex pair next to a real root with a large one beside them: 3e-8 relative, found by the
+    random oracle test). A row is bad (for the
     eigenvalue fallback) unless every root has a componentwise backward error below 1e-10
     (|p(x)| <= 1e-10 sum |b_i| |x|^(4-i)) and the roots' product matches b4 to 1e-8, which
     catches two roots converging onto one.
@@ -387,14 +455,42 @@ def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sz1 = np.sqrt(re2 - 1j * im)
         x[:, idx] = np.stack([sz0, -sz0, sz1, -sz1])
     x -= a4
-    for _ in range(2):
-        f = (((x + b1) * x + b2) * x + b3) * x + b4
-        df = ((4.0 * x + 3.0 * b1) * x + 2.0 * b2) * x + b3
-        step = f / np.where(df != 0.0, df, 1.0)
-        x = np.where(df != 0.0, x - step, x)
+    # Horner in place (the same operations as (((x + b1) x + b2) x + b3) x + b4 and
+    # ((4 x + 3 b1) x + 2 b2) x + b3, without a temporary per step)
+    b1_3 = 3.0 * b1
+    b2_2 = 2.0 * b2
+    for _ in range(3):
+        f = x + b1
+        f *= x
+        f += b2
+        f *= x
+        f += b3
+        f *= x
+        f += b4
+        df = x * _K4
+        df += b1_3
+        df *= x
+        df += b2_2
+        df *= x
+        df += b3
+        # a Newton step where f' != 0, none (a zero step) elsewhere
+        x = x - np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
     ax = np.abs(x)
-    f = np.abs((((x + b1) * x + b2) * x + b3) * x + b4)
-    mag = (((ax + np.abs(b1)) * ax + np.abs(b2)) * ax + np.abs(b3)) * ax + np.abs(b4)
+    f = x + b1
+    f *= x
+    f += b2
+    f *= x
+    f += b3
+    f *= x
+    f += b4
+    f = np.abs(f)
+    mag = ax + np.abs(b1)
+    mag *= ax
+    mag += np.abs(b2)
+    mag *= ax
+    mag += np.abs(b3)
+    mag *= ax
+    mag += np.abs(b4)
     prod = x[0] * x[1] * x[2] * x[3]
     bad = ~(
         (f <= 1e-10 * mag).all(axis=0) & (np.abs(prod - b4) <= 1e-8 * (np.abs(b4) + np.abs(prod)))
@@ -431,7 +527,9 @@ def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
     d, n = at.shape
     if d == 0:
         return np.zeros((0, n), dtype=complex)
-    powers = np.arange(1, d + 1)
+    powers = _POWERS.get(d)
+    if powers is None:
+        powers = _POWERS.setdefault(d, np.arange(1, d + 1))
     if per_row:
         with np.errstate(divide="ignore"):
             e = np.frexp(np.abs(at))[1].astype(float)
@@ -443,32 +541,63 @@ def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
         bt = np.ldexp(at, -powers[:, None] * big_e[None, :])
         scale_out = np.ldexp(1.0, big_e)
     else:
-        amax = np.abs(at).max(axis=1).tolist()
-        rs = max((m ** (1.0 / (i + 1)) for i, m in enumerate(amax) if m > 0), default=1.0)
-        if not math.isfinite(rs):
-            raise AnalysisError("the characteristic polynomial's coefficients are not finite")
-        e = math.frexp(rs)[1] if rs > 0 else 0
-        bt = at if e == 0 else at * np.ldexp(1.0, -e * powers)[:, None]
-        scale_out = None if e == 0 else math.ldexp(1.0, e)
+        bt, scale_out = _scaled(at, np.maximum.reduce(np.abs(at), axis=1).tolist())
+    return _roots_scaled(bt, scale_out)
+
+
+_POWERS: dict[int, np.ndarray] = {}
+
+
+def _scaled(at: np.ndarray, amax: list[float]) -> tuple[np.ndarray, float | None]:
+    """``at`` scaled by one power of two, s = 2^E x, for the row maxima ``amax``; and 2^E."""
+    rs = 1.0
+    first = True
+    for i, m in enumerate(amax):
+        if m > 0:
+            r = m ** (1.0 / (i + 1))
+            if first or r > rs:
+                rs, first = r, False
+    if not math.isfinite(rs):
+        raise AnalysisError("the characteristic polynomial's coefficients are not finite")
+    e = math.frexp(rs)[1] if rs > 0 else 0
+    if e == 0:
+        return at, None
+    col = np.array([[math.ldexp(1.0, -e * k)] for k in range(1, len(amax) + 1)])
+    return at * col, math.ldexp(1.0, e)
+
+
+def _roots_scaled(bt: np.ndarray, scale_out: float | None) -> np.ndarray:
+    """The roots of the scaled monic rows ``bt`` (see :func:`roots_t`), times ``scale_out``."""
     with np.errstate(all="ignore"):
-        if d == 1:
-            x = (-bt).astype(complex)
-        elif d == 2:
-            re1, re2, im = _quadratic(bt[0], bt[1])
-            x = np.empty((2, n), dtype=complex)
-            x.real[0], x.real[1], x.imag[0], x.imag[1] = re1, re2, im, -im
-        elif d == 3:
-            x = _cubic(bt[0], bt[1], bt[2])
+        x = _roots_solve(bt)
+    return x if scale_out is None else x * scale_out
+
+
+def _roots_solve(bt: np.ndarray) -> np.ndarray:
+    """The roots of the scaled monic rows ``bt``; numpy's warnings must be off (the closed
+    forms divide by zero in degenerate rows, which are then redone by eigenvalues)."""
+    d, n = bt.shape
+    if d == 1:
+        x = (-bt).astype(complex)
+    elif d == 2:
+        re1, re2, im = _quadratic(bt[0], bt[1])
+        x = np.empty((2, n), dtype=complex)
+        x.real[0], x.real[1], x.imag[0], x.imag[1] = re1, re2, im, -im
+    elif d == 3:
+        x = _cubic(bt[0], bt[1], bt[2])
+        # one sum says whether every root is finite (if it is not, as when it overflows,
+        # the columns are checked one by one)
+        if not math.isfinite(float(np.add.reduce(x.view(np.float64), axis=None))):
             bad = ~np.isfinite(x).all(axis=0)
             if bad.any():
                 x[:, bad] = _companion_roots(bt[:, bad].T).T
-        elif d == 4:
-            x, bad = _quartic(bt)
-            if bad.any():
-                x[:, bad] = _companion_roots(bt[:, bad].T).T
-        else:
-            x = _companion_roots(bt.T).T
-    return x if scale_out is None else x * scale_out
+    elif d == 4:
+        x, bad = _quartic(bt)
+        if bad.any():
+            x[:, bad] = _companion_roots(bt[:, bad].T).T
+    else:
+        x = _companion_roots(bt.T).T
+    return x
 
 
 def poly_roots(coeffs: np.ndarray) -> np.ndarray:
@@ -514,6 +643,7 @@ def _perm_tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         index = {tuple(pm): k for k, pm in enumerate(perms)}
         # comp[f, g] = id of f o g (apply g, then f)
         comp = np.array([[index[tuple(f[g])] for g in perms] for f in perms], dtype=np.intp)
+        # itertools.permutations lists the identity first: match_t relies on its id being 0
         tab = (perms, score, comp, index[tuple(range(d))])
         _PERM_TABLES[d] = tab
     return tab
@@ -532,10 +662,23 @@ def match_t(rt: np.ndarray) -> np.ndarray:
     # roots at gain i (the squared distances do not change under a common shift, and their
     # rounding error shrinks from eps |s|^2 to eps spread^2); the gain axis is last, so
     # this is one contiguous vectorised product
-    c = rt[:, :-1].mean(axis=0)
-    g = ((rt[:, None, :-1] - c).conj() * (rt[None, :, 1:] - c)).real.reshape(d * d, n - 1)
-    step = (score @ g).argmax(axis=0)  # root perms[step[i]][j] at i+1 continues root j at i
-    moves = np.flatnonzero(step != ident).tolist()
+    # (the mean as numpy's mean computes it, a sum times 1/d, without its Python wrapper)
+    c = np.add.reduce(rt[:, :-1], axis=0)
+    c *= _K_INV[d]
+    lo = rt[:, :-1] - c
+    np.conjugate(lo, out=lo)
+    hi = rt[:, 1:] - c
+    g = np.multiply(lo[:, None, :], hi[None, :, :]).real.reshape(d * d, n - 1)
+    sc = score @ g
+    # step_i = argmax of column i: root perms[step[i]][j] at i+1 continues root j at i. The
+    # identity is permutation 0, the first, so argmax is it wherever it scores the maximum;
+    # argmax runs only on the other columns (and on NaN ones, where it picks the first NaN)
+    cand = (~(sc[ident] >= np.maximum.reduce(sc, axis=0))).nonzero()[0]
+    if not cand.size:
+        return rt
+    step = np.full(n - 1, ident, dtype=np.intp)
+    step[cand] = sc[:, cand].argmax(axis=0)
+    moves = cand[step[cand] != ident].tolist()
     if not moves:
         return rt
     ids = np.empty(n, dtype=np.intp)
@@ -597,10 +740,15 @@ def _trimmed(p) -> Poly:
 
 def _gain_at(num: Poly, den: Poly, s: complex) -> complex:
     """k such that D(s) + k N(s) = 0."""
-    nv = pval(num, s)
+    nv: complex = 0.0
+    for c in num:  # Horner, as pval (inlined: this runs for every candidate point)
+        nv = nv * s + c
     if nv == 0:
         return complex(math.inf)
-    return -pval(den, s) / nv
+    dv: complex = 0.0
+    for c in den:
+        dv = dv * s + c
+    return -dv / nv
 
 
 def _real_positive(k: complex) -> bool:
@@ -622,19 +770,23 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
     q = padd(pmul(num, pder(den)), pmul(pder(num), den), -1.0)
     pl = rootlist(den) if poles is None else [complex(p) for p in poles]
     scale = max([1.0] + [abs(p) for p in pl])
+    near = [(p, 1e-7 * (abs(p) + scale)) for p in pl]
     out: list[tuple[float, complex]] = []
     for s in rootlist(q):
-        if not (math.isfinite(s.real) and math.isfinite(s.imag)):
+        if not cmath.isfinite(s):
             continue
-        if any(abs(s - p) <= 1e-7 * (abs(p) + scale) for p in pl):
-            continue
-        k = _gain_at(num, den, s)
-        if not _real_positive(k):
-            continue
-        if abs(s.imag) <= 1e-9 * abs(s):
-            s = complex(s.real, 0.0)
-        out.append((float(k.real), s))
-    out.sort(key=lambda ks: (ks[0], ks[1].real, ks[1].imag))
+        for p, tol in near:
+            if abs(s - p) <= tol:
+                break
+        else:
+            k = _gain_at(num, den, s)
+            if not _real_positive(k):
+                continue
+            if abs(s.imag) <= 1e-9 * abs(s):
+                s = complex(s.real, 0.0)
+            out.append((float(k.real), s))
+    if len(out) > 1:
+        out.sort(key=lambda ks: (ks[0], ks[1].real, ks[1].imag))
     return out
 
 
@@ -676,10 +828,11 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     scale = max([1.0] + [abs(p) for p in pl])
     # F is odd: F(w) = w G(w^2); G's coefficients are every other one of F / w
     deg = len(f) - 1
-    g = tuple(c for i, c in enumerate(f) if (deg - i) % 2 == 1)
+    g = f[(deg + 1) % 2 :: 2]  # the coefficients of w^odd: (deg - i) % 2 == 1
     cands = [0.0]
+    s2 = scale * scale
     for u in rootlist(g):
-        if abs(u.imag) <= 1e-7 * (abs(u) + scale * scale) and u.real >= -1e-12 * scale * scale:
+        if abs(u.imag) <= 1e-7 * (abs(u) + s2) and u.real >= -1e-12 * scale * scale:
             cands.append(math.sqrt(max(u.real, 0.0)))
     out: list[tuple[float, float]] = []
     for wr in cands:
@@ -687,9 +840,12 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
         if not _real_positive(k):
             continue
         kr = float(k.real)
-        if all(abs(kr - k0) > 1e-9 * kr or abs(wr - w0) > 1e-9 * (wr + scale) for k0, w0 in out):
+        if not out or all(
+            abs(kr - k0) > 1e-9 * kr or abs(wr - w0) > 1e-9 * (wr + scale) for k0, w0 in out
+        ):
             out.append((kr, wr))
-    out.sort()
+    if len(out) > 1:
+        out.sort()
     return out
 
 
@@ -741,15 +897,27 @@ def _gain_grid(
     unit = _UNIT.get(n_base)
     if unit is None:
         unit = _UNIT.setdefault(n_base, np.linspace(0.0, 1.0, n_base))
-    base = k_lo * np.exp(math.log(k_max / k_lo) * unit)
+    # k_lo exp(ln(k_max / k_lo) unit), 0, 1 and the clusters, written into one array
+    nc = cluster.size
+    g = np.empty(n_base + 2 + nc * len(special))
+    base = g[:n_base]
+    np.multiply(unit, math.log(k_max / k_lo), out=base)
+    np.exp(base, out=base)
+    base *= k_lo
     base[-1] = k_max
-    parts = [base, np.array([0.0, 1.0])]
-    parts += [ks * cluster for ks in special]
-    g = np.concatenate(parts)
+    g[n_base] = 0.0
+    g[n_base + 1] = 1.0
+    o = n_base + 2
+    for ks in special:
+        np.multiply(cluster, ks, out=g[o : o + nc])
+        o += nc
     g.sort()
-    # drop duplicates (k = 1 can be a special gain: P with K_p = 1/(4 K_m T_m)) and the
-    # cluster points beyond k_max
-    g = g[np.concatenate(([True], g[1:] > g[:-1])) & (g <= k_max)]
+    # drop the cluster points beyond k_max (a tail, g being sorted) and duplicates (k = 1
+    # can be a special gain: P with K_p = 1/(4 K_m T_m))
+    g = g[: int(g.searchsorted(k_max, "right"))]
+    dup = g[1:] <= g[:-1]
+    if np.logical_or.reduce(dup):
+        g = g[np.concatenate(([True], ~dup))]
     return g, int(g.searchsorted(1.0))
 
 
@@ -771,11 +939,22 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
             k_best = delta**n_zero * d_m / n_0
     d1: Poly | None = None
     done: list[complex] = []
+    tol_same, tol_mult = 1e-9 * scale, 1e-6 * scale
     for p in pl:
-        if p == 0 or any(abs(p - q) <= 1e-9 * scale for q in done):
+        if p == 0:
+            continue
+        seen = False
+        for q in done:
+            if abs(p - q) <= tol_same:
+                seen = True
+                break
+        if seen:
             continue
         done.append(p)
-        m = sum(1 for q in pl if abs(q - p) <= 1e-6 * scale)
+        m = 0
+        for q in pl:
+            if abs(q - p) <= tol_mult:
+                m += 1
         if m == 1:
             if d1 is None:
                 d1 = pder(den)
@@ -789,9 +968,12 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
             d_m = abs(pval(deriv, p)) / fact
         n_p = abs(pval(num, p))
         if n_p > 0.0 and d_m > 0.0:
-            # a gain beyond float range (OverflowError) cannot be the smallest
-            with contextlib.suppress(OverflowError):
-                k_best = min(k_best, delta**m * d_m / n_p)
+            try:
+                k = delta**m * d_m / n_p
+            except OverflowError:  # a gain beyond float range cannot be the smallest
+                continue
+            if k < k_best:
+                k_best = k
     return k_best
 
 
@@ -824,6 +1006,29 @@ def root_locus(
     k = 1 rows agree exactly with the values reported elsewhere.
     """
     n_gains = check_n_gains(n_gains)
+    # the closed forms divide by zero in degenerate rows (redone by eigenvalues): quiet
+    with np.errstate(all="ignore"):
+        return root_locus_quiet(
+            num,
+            den,
+            n_gains=n_gains,
+            design_roots=design_roots,
+            open_loop_poles=open_loop_poles,
+            open_loop_zeros=open_loop_zeros,
+        )
+
+
+def root_locus_quiet(
+    num,
+    den,
+    *,
+    n_gains: int,
+    design_roots=None,
+    open_loop_poles=None,
+    open_loop_zeros=None,
+) -> Locus:
+    """:func:`root_locus` for a caller that has checked ``n_gains`` and silenced numpy's
+    floating-point warnings (``analyze()`` does both, once for the whole analysis)."""
     num, den = _trimmed(num), _trimmed(den)
     if len(den) < 2:
         raise AnalysisError("the loop K(s) G(s) has no poles: there is no root locus to draw")
@@ -858,18 +1063,31 @@ def root_locus(
     )
     # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0
     inv = 1.0 / den[0]
-    d_t = np.array(den[1:]) * inv
-    n_t = np.zeros(n)
-    n_t[n - len(num) :] = np.array(num) * inv
-    rt = roots_t(d_t[:, None] + n_t[:, None] * gains[None, :])
+    d_l = [c * inv for c in den[1:]]
+    n_l = [0.0] * (n - len(num)) + [c * inv for c in num]
+    d_t = np.array(d_l)
+    n_t = np.array(n_l)
+    at = np.multiply.outer(n_t, gains)
+    at += d_t[:, None]
+    # roots_t(at), with the row maxima it scales by taken from the end columns (k = 0 and
+    # k_max, the same float operations as the array's): the gains increase and each row
+    # d_i + k n_i is monotone in k, and so is its rounding
+    k_end = float(gains[-1])
+    amax = [max(abs(d + nn * 0.0), abs(d + nn * k_end)) for d, nn in zip(d_l, n_l, strict=True)]
+    bt, scale_out = _scaled(at, amax)
+    rt = _roots_solve(bt)
+    if scale_out is not None:
+        rt *= scale_out
     rt[:, 0] = poles
     if design_roots is not None and len(design_roots) == n:
         rt[:, i1] = design_roots
     rt = match_t(rt)
     # one refinement pass where a branch still jumps: geometric points inside the interval
-    step = np.abs(rt[:, 1:] - rt[:, :-1])
-    size = np.abs(rt[:, 1:]) + scale
-    if (step > JUMP_REFINE * size).any():
+    step = rt[:, 1:] - rt[:, :-1]
+    step = np.abs(step)
+    size = np.abs(rt[:, 1:])
+    size += scale
+    if np.logical_or.reduce(step > size * _K_JUMP, axis=None):
         jump = (step / size).max(axis=0)
         extra = np.ceil(jump / JUMP_TARGET) - 1.0
         budget = n_gains // 2

@@ -41,7 +41,7 @@ from __future__ import annotations
 import cmath
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -66,6 +66,7 @@ __all__ = [
     "loop_model",
     "modal_coefficients",
     "modal_eval",
+    "modal_eval_quiet",
     "modal_exact",
     "mode_amplitudes",
     "plant_model",
@@ -507,6 +508,17 @@ class Modes:
     """Residues, shape (number of responses, number of modes) (pairs doubled)."""
     finals: tuple[float, ...]
     """Final value N(0)/P(0) of each response."""
+    pole_list: tuple[complex, ...] = ()
+    """:attr:`poles` as Python complex numbers (filled by :func:`modal_coefficients`; the
+    scalar helpers read it instead of converting the array on every call)."""
+    coeff_lists: tuple[tuple[complex, ...], ...] = ()
+    """:attr:`coeffs` as Python complex numbers, one tuple per response (as ``pole_list``)."""
+
+    def _terms(self, k: int) -> tuple[Sequence[complex], Sequence[complex]]:
+        """(poles, residues of response k) as Python complex numbers."""
+        if self.coeff_lists:
+            return self.pole_list, self.coeff_lists[k]
+        return self.poles.tolist(), self.coeffs[k].tolist()
 
 
 def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | None:
@@ -523,24 +535,26 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
     """
     ps = [complex(p) for p in poles]
     lead = char[0]
-    n_up = sum(1 for p in ps if p.imag > 0.0)
+    up = [p for p in ps if p.imag > 0.0]
+    below = [p for p in ps if p.imag < 0.0]
     # fold conjugate pairs only when every pole above the axis has its exact mirror below
-    pairs_ok = n_up > 0 and sum(1 for p in ps if p.imag < 0.0) == n_up
+    pairs_ok = bool(up) and len(below) == len(up)
     if pairs_ok:
-        below = {p for p in ps if p.imag < 0.0}
-        pairs_ok = all(p.conjugate() in below for p in ps if p.imag > 0.0)
+        mirror = set(below)
+        pairs_ok = all(p.conjugate() in mirror for p in up)
     kept: list[complex] = []
     dp: list[complex] = []
     sep = MODAL_SEPARATION
+    mags = [abs(p) for p in ps]
     for i, p in enumerate(ps):
         if p == 0:
             return None
-        ap = abs(p)
+        ap = mags[i]
         prod = lead * p
         for j, q in enumerate(ps):
             if j != i:
                 d = p - q
-                if abs(d) <= sep * (ap + abs(q)):
+                if abs(d) <= sep * (ap + mags[j]):
                     return None
                 prod *= d
         if prod == 0 or not cmath.isfinite(prod):  # under- or overflow: use ZOH instead
@@ -560,7 +574,15 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
             row.append(v / d)
         rows.append(row)
         finals.append(dc_gain(num, char))
-    return Modes(poles=np.array(kept, dtype=complex), coeffs=np.array(rows), finals=tuple(finals))
+    coeffs = np.array(rows)
+    return Modes(
+        poles=np.array(kept, dtype=complex),
+        coeffs=coeffs,
+        finals=tuple(finals),
+        pole_list=tuple(kept),
+        # the array's values (a complex128 round trip of a Python complex is exact)
+        coeff_lists=tuple(map(tuple, rows)),
+    )
 
 
 def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
@@ -569,28 +591,38 @@ def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
     e^(p t_k) = (e^(p h))^k: one cumulative product instead of a complex exponential per
     sample (4x cheaper; the relative error grows like k eps, below 1e-13 for 1e3 samples).
     """
+    # A runaway (unstable or absurdly fast) mode overflows to inf/nan here; the callers check
+    # the samples for finiteness and raise AnalysisError with a message, so stay quiet.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return modal_eval_quiet(modes, rows, t)
+
+
+def modal_eval_quiet(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
+    """:func:`modal_eval` for a caller that has already silenced numpy's floating-point
+    warnings (``analyze()`` does, once for the whole analysis)."""
     p = modes.poles
     c = modes.coeffs[rows]
     n = t.size
     z = np.empty((p.size, n), dtype=complex)
     z[:, 0] = 1.0
-    # A runaway (unstable or absurdly fast) mode overflows to inf/nan here; the callers check
-    # the samples for finiteness and raise AnalysisError with a message, so stay quiet.
-    with np.errstate(over="ignore", invalid="ignore"):
-        z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
-        np.cumprod(z, axis=1, out=z)
-        out = (np.concatenate([c, c * p[None, :]]) @ z).real
-    out[: c.shape[0]] += np.array(modes.finals[rows])[:, None]
+    z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
+    np.multiply.accumulate(z, axis=1, out=z)  # np.cumprod without its wrapper
+    k = c.shape[0]
+    cc = np.empty((2 * k, p.size), dtype=complex)
+    cc[:k] = c
+    np.multiply(c, p, out=cc[k:])
+    # the real parts, contiguous: every metric below reads these rows (strided, each pass
+    # over them costs more than this copy)
+    out = np.ascontiguousarray((cc @ z).real)
+    out[:k] += np.array(modes.finals[rows])[:, None]
     return out
 
 
 def modal_exact(modes: Modes, k: int) -> Exact:
     """Response k of ``modes`` and its first two derivatives at any time t."""
     final = modes.finals[k]
-    terms = [
-        (p, c, c * p, c * p * p)
-        for p, c in zip(modes.poles.tolist(), modes.coeffs[k].tolist(), strict=True)
-    ]
+    pl, cl = modes._terms(k)
+    terms = [(p, c, c * p, c * p * p) for p, c in zip(pl, cl, strict=True)]
     exp = cmath.exp
 
     def f(x: float) -> tuple[float, float, float]:
@@ -615,7 +647,8 @@ def hermite_is_exact(modes: Modes, k: int, t_end: float, n: int, rel: float = 1e
     h4 = (t_end / (n - 1)) ** 4 / 384.0
     bound = 0.0
     total = 0.0
-    for p, c in zip(modes.poles.tolist(), modes.coeffs[k].tolist(), strict=True):
+    pl, cl = modes._terms(k)
+    for p, c in zip(pl, cl, strict=True):
         a = abs(c)
         total += a
         # float products, not ** and exp of a huge argument: they raise OverflowError, while
@@ -687,11 +720,19 @@ def choose_t_final(
     fewer than 12 samples per period of a significant oscillation (the returned cap; inf if
     none).
     """
-    ps = [complex(p) for p in poles]
-    grow = max((p.real for p in ps), default=-1.0)
-    w_unst = max((abs(p.imag) for p in ps if p.real >= 0.0), default=0.0)
+    ps = poles.tolist() if isinstance(poles, np.ndarray) else [complex(p) for p in poles]
+    # (plain loops: the max() of generators they replace cost more than the arithmetic)
+    grow = -1.0
+    w_unst = 0.0
+    first_unst = True
+    for i, p in enumerate(ps):
+        if i == 0 or p.real > grow:
+            grow = p.real
+        if p.real >= 0.0 and (first_unst or abs(p.imag) > w_unst):
+            w_unst, first_unst = abs(p.imag), False
     w_sig = w_unst if grow >= 0.0 else 0.0
     out: list[float] = []
+    log = math.log
     for weights, final in zip(amplitudes, finals, strict=True):
         t_best = 0.0
         # the band is 2 % of the final value; a response that returns to 0 (a PID's
@@ -705,7 +746,7 @@ def choose_t_final(
                     continue
                 w_sig = max(w_sig, abs(p.imag))
                 if p.real < 0.0:
-                    t_best = max(t_best, math.log(c_i / tol) / -p.real)
+                    t_best = max(t_best, log(c_i / tol) / -p.real)
         if grow > 0.0:
             t_final = math.log(GROWTH_SHOWN) / grow
         elif grow == 0.0:
@@ -749,7 +790,10 @@ def _critical(c: tuple[float, float, float, float]) -> list[float]:
             out.append(q / a)
             if q != 0.0:
                 out.append(cc / q)
-    return sorted(x for x in out if 0.0 < x < 1.0)
+    res = [x for x in out if 0.0 < x < 1.0]
+    if len(res) == 2 and res[1] < res[0]:
+        res.reverse()  # sorted(), for (at most) two points
+    return res
 
 
 def _crossing(c: tuple[float, float, float, float], level: float, last: bool) -> float | None:
@@ -758,8 +802,12 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
     pieces = list(itertools.pairwise(pts))
     if last:
         pieces.reverse()
+    c0, c1, c2, c3 = c
+    # the cubic and its derivative by Horner, inline (this runs a few times per metric)
+    d2, d1 = 3.0 * c3, 2.0 * c2
     for lo, hi in pieces:
-        flo, fhi = _cval(c, lo) - level, _cval(c, hi) - level
+        flo = ((c3 * lo + c2) * lo + c1) * lo + c0 - level
+        fhi = ((c3 * hi + c2) * hi + c1) * hi + c0 - level
         if flo == 0.0 and not last:
             return lo
         if fhi == 0.0 and last:
@@ -769,14 +817,14 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
         # monotone piece with a sign change: safeguarded Newton / bisection
         x = lo + (hi - lo) * flo / (flo - fhi)
         for _ in range(60):
-            fx = _cval(c, x) - level
+            fx = ((c3 * x + c2) * x + c1) * x + c0 - level
             if fx == 0.0:
                 return x
             if (fx < 0.0) == (flo < 0.0):
                 lo, flo = x, fx
             else:
                 hi = x
-            d = (3.0 * c[3] * x + 2.0 * c[2]) * x + c[1]
+            d = (d2 * x + d1) * x + c1
             xn = x - fx / d if d != 0.0 else 0.5 * (lo + hi)
             if not lo < xn < hi:
                 xn = 0.5 * (lo + hi)
@@ -789,9 +837,12 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
 
 def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
     """Step h and Hermite coefficients of interval [t_i, t_(i+1)] (Python floats)."""
-    item_t, item_y, item_d = t.item, y.item, dy.item
+    item_t, item_d = t.item, dy.item
     h = item_t(i + 1) - item_t(i)
-    return h, _hermite(item_y(i), item_y(i + 1), h * item_d(i), h * item_d(i + 1))
+    y0, y1 = y.item(i), y.item(i + 1)
+    m0, m1 = h * item_d(i), h * item_d(i + 1)
+    # _hermite(y0, y1, m0, m1), inline (this runs a few times per metric)
+    return h, (y0, m0, -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1, 2.0 * y0 + m0 - 2.0 * y1 + m1)
 
 
 Exact = Callable[[float], tuple[float, float, float]]
@@ -890,15 +941,15 @@ def peak_of(
 def _first_reach(t, y, dy, level: float, exact: Exact | None = None) -> float:
     """First time y(t) >= level (y rising towards a positive final value); nan if never."""
     i = int((y >= level).argmax())
-    if y[i] < level:
+    if y.item(i) < level:
         return math.nan
     if i == 0:
-        return float(t[0])
+        return t.item(0)
     h, c = _interval(t, y, dy, i - 1)
     x = _crossing(c, level, last=False)
-    tc = float(t[i - 1]) + h * (x if x is not None else 1.0)
+    tc = t.item(i - 1) + h * (x if x is not None else 1.0)
     if exact is not None:
-        tc = _newton(exact, 0, level, tc, float(t[i - 1]), float(t[i]))
+        tc = _newton(exact, 0, level, tc, t.item(i - 1), t.item(i))
     return tc
 
 
@@ -907,7 +958,9 @@ def settling_of(
 ) -> float:
     """Last time |y/final - 1| >= band, refined between samples; nan if not settled."""
     tol = band * abs(final)
-    outside = np.abs(y - final) >= tol
+    dev = np.subtract(y, final)
+    np.abs(dev, out=dev)  # |y - final|, also read for the tail below
+    outside = dev >= tol
     n = t.size
     i = n - 1 - int(outside[::-1].argmax())
     if not outside[i]:
@@ -928,16 +981,25 @@ def settling_of(
     # h |y''| h / 8 <= h |dy_(j+1) - dy_j| / 8: only such intervals near the band are checked
     tail_dy = dy[i + 1 :]
     sb = np.signbit(tail_dy)
-    flips = np.flatnonzero(sb[:-1] != sb[1:])
-    if flips.size:
-        dev = np.abs(y[i + 1 :] - final)
-        near = (
-            np.maximum(dev[flips], dev[flips + 1])
-            + 0.25 * h * np.abs(tail_dy[flips + 1] - tail_dy[flips])
-            >= tol
-        )
-        flips = flips[near]
-    for j in reversed(flips.tolist()):
+    flips = (sb[:-1] != sb[1:]).nonzero()[0]
+    near: list[int] = []
+    if 0 < flips.size <= 16:
+        # a few extrema (the usual case): the same test on Python floats, element by element
+        dev_i, dy_i, hq = dev.item, dy.item, 0.25 * h
+        for j in flips.tolist():
+            a, b = dev_i(i + 1 + j), dev_i(i + 2 + j)
+            m = a if (a >= b or a != a) else b  # np.maximum: NaN wins
+            if abs(dy_i(i + 2 + j) - dy_i(i + 1 + j)) * hq + m >= tol:
+                near.append(j)
+    elif flips.size:
+        dev = dev[i + 1 :]
+        f1 = flips + 1
+        ddy = tail_dy[f1] - tail_dy[flips]
+        np.abs(ddy, out=ddy)
+        ddy *= 0.25 * h
+        ddy += np.maximum(dev[flips], dev[f1])
+        near = flips[ddy >= tol].tolist()
+    for j in reversed(near):
         j += i + 1
         h, c = _interval(t, y, dy, j)
         for xc in reversed(_critical(c)):
@@ -978,7 +1040,7 @@ def step_metrics(
     # peak of |y| (python-control's Peak / PeakTime): the overshoot peak unless the response
     # undershoots further than it overshoots
     t_pk, v_pk = t_os, v_os
-    if float(ys.min()) < -v_os:
+    if float(np.minimum.reduce(ys)) < -v_os:
         t_pk, v_pk = peak_of(t, ys, dys, -1.0, ex)
     t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final), ex)
     t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final), ex)
@@ -1002,11 +1064,18 @@ def dc_gain(num: Poly, char: Poly) -> float:
     return n0 / d0
 
 
+def controller_polys(gains: Gains) -> tuple[Poly, Poly]:
+    """(N_K, D_K) of K(s) as trimmed tuples: ptrim of ``gains.num`` and ``gains.den``
+    (176.18, 176.28, 176.45), read from the gains without building the arrays."""
+    if gains.controller == "PID":
+        return ptrim((gains.Kd, gains.Kp, gains.Ki)), (1.0, 0.0)
+    return ptrim((gains.Kd, gains.Kp)), (1.0,)
+
+
 def loop_polys(model: PlantModel, gains: Gains) -> tuple[Poly, Poly, Poly, Poly]:
     """(N, D, P, N_d): loop K G = N/D, closed-loop characteristic P = D + N, and the
     disturbance numerator N_d = G_d-numerator x K-denominator over P (176.9-176.11)."""
-    kn = ptrim(gains.num)
-    kd = ptrim(gains.den)
+    kn, kd = controller_polys(gains)
     num = pmul(kn, model.num)
     den = pmul(kd, model.den)
     return num, den, padd(den, num), pmul(model.dist_num, kd)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -93,33 +94,98 @@ class Spec:
         """Exact 2 % settling time of the target system 176.12 [s].
 
         The chapter calls 4/(zeta w_n) "conservative"; it is not (errata row 176.14): for
-        M = 5 % the target really settles at 1.034 s for a 1 s spec.
+        M = 5 % the target really settles at 1.034 s for a 1 s spec. Memoised per
+        (zeta_d, w_nd) (:func:`_spec_settling_time`): the studio reads it on every frame.
         """
-        return ideal_settling_time(self.zeta, self.wn)
+        return _spec_settling_time(self.zeta, self.wn)
 
 
 def ideal_step(zeta: float, wn: float, t: np.ndarray) -> np.ndarray:
-    """Unit-step response r_1(t) of w_n^2/(s^2 + 2 zeta w_n s + w_n^2) for 0 < zeta < 1 (176.39)."""
+    """Unit-step response r_1(t) of w_n^2/(s^2 + 2 zeta w_n s + w_n^2) for 0 < zeta < 1 (176.39).
+
+    176.39 reads 1 - e^(-zeta w_n t) [zeta/sqrt(1 - zeta^2) sin(w_d t) + cos(w_d t)] with
+    w_d = w_n sqrt(1 - zeta^2) (176.41). With cos(phi) = zeta and sin(phi) = sqrt(1 - zeta^2),
+    the bracket is sin(w_d t + phi)/sqrt(1 - zeta^2), so it is evaluated as
+
+        r_1(t) = 1 - e^(-zeta w_n t) sin(w_d t + phi) / sqrt(1 - zeta^2),  phi = acos(zeta)
+
+    (one sine per sample instead of a sine and a cosine; equal to the printed form to
+    rounding, checked in the tests).
+    """
     t = np.asarray(t, dtype=float)
-    wd = wn * math.sqrt(1.0 - zeta * zeta)
-    k = zeta / math.sqrt(1.0 - zeta * zeta)
+    s = math.sqrt(1.0 - zeta * zeta)
+    wd = wn * s  # 176.41
+    phi = math.atan2(s, zeta)
+    # in place: two temporaries for the whole evaluation (the studio plots it every frame)
+    x = np.empty_like(t)
+    e = np.empty_like(t)
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        return 1.0 - np.exp(-zeta * wn * t) * (k * np.sin(wd * t) + np.cos(wd * t))
+        np.multiply(t, wd, out=x)
+        x += phi
+        np.sin(x, out=x)
+        np.multiply(t, -zeta * wn, out=e)
+        np.exp(e, out=e)
+        x *= e
+        x *= -1.0 / s
+        x += 1.0
+    return x if x.ndim else x[()]
 
 
 def ideal_settling_time(zeta: float, wn: float, band: float = 0.02) -> float:
-    """Last time the 176.39 response leaves the +/- ``band`` tube around 1 [s] (0 < zeta < 1)."""
+    """Last time the 176.39 response leaves the +/- ``band`` tube around 1 [s] (0 < zeta < 1).
+
+    Memoised per (zeta, wn, band) (:func:`_settling_time`, the computation itself).
+    """
     z = check_number("zeta", zeta, low=0, high=1, high_open=True)
     w = check_number("wn", wn, unit="rad/s", high=1e9)
-    # The envelope exp(-zeta w t)/sqrt(1-zeta^2) bounds |r_1 - 1|: past t_env it is inside.
-    t_env = -math.log(band * math.sqrt(1.0 - z * z)) / (z * w)
-    t = np.linspace(0.0, t_env, 4001)
-    outside = np.nonzero(np.abs(ideal_step(z, w, t) - 1.0) >= band)[0]
-    i = int(outside[-1])
-    if i + 1 >= t.size:
-        return float(t_env)
+    b = check_number("band", band, high=1, high_open=True)
+    return _settling_time(z, w, b)
+
+
+@lru_cache(maxsize=256)
+def _spec_settling_time(zeta: float, wn: float) -> float:
+    """:func:`ideal_settling_time` of a Spec's (zeta_d, w_nd), memoised (Spec is frozen, so its
+    target system depends on these two floats only)."""
+    return ideal_settling_time(zeta, wn)
+
+
+@lru_cache(maxsize=256)
+def _settling_time(z: float, w: float, band: float) -> float:
+    """The 2 % (``band``) settling time of 176.39, bracketed in closed form.
+
+    |r_1(t) - 1| = e^(-zeta w_n t) |sin(w_d t + phi)| / sqrt(1 - zeta^2) (see
+    :func:`ideal_step`). r_1 is extremal where its derivative, the impulse response
+    w_n e^(-zeta w_n t) sin(w_d t) / sqrt(1 - zeta^2), vanishes: at t_j = j pi / w_d, where
+    |r_1 - 1| = M^j with M = exp(-zeta pi / sqrt(1 - zeta^2)) the overshoot (176.13; j = 0 is
+    the start, |r_1 - 1| = 1). So the last extremum outside the band is the largest j with
+    M^j >= band, j* = floor(ln band / ln M), and the response enters the band for good
+    between t_j* and the next zero of r_1 - 1, t_0 = ((j* + 1) pi - phi) / w_d, where
+    |r_1 - 1| falls monotonically: one bracketed root (Brent), no sampling. (It was a
+    4001-sample scan of [0, t_env], which missed the last exit once a lightly damped
+    response oscillated more than ~1000 times before settling.)
+    """
+    s = math.sqrt(1.0 - z * z)
+    wd = w * s  # 176.41
+    sigma = z * w
+    phi = math.atan2(s, z)
+    exp, sin = math.exp, math.sin
 
     def f(tt: float) -> float:
-        return float(abs(ideal_step(z, w, np.array([tt]))[0] - 1.0) - band)
+        return abs(exp(-sigma * tt) * sin(wd * tt + phi)) / s - band
 
-    return float(brentq(f, t[i], t[i + 1], xtol=1e-14, rtol=1e-12))
+    j = math.floor(math.log(band) * s / (-z * math.pi))
+    # the floor of a rounded quotient can be off by one: check it on the response itself
+    while j > 0 and f(j * math.pi / wd) < 0.0:
+        j -= 1
+    while f((j + 1) * math.pi / wd) >= 0.0:
+        j += 1
+    lo = j * math.pi / wd
+    hi = ((j + 1) * math.pi - phi) / wd
+    if f(lo) <= 0.0:
+        return lo
+    # to full precision (relative 4 eps, brentq's floor; xtol ~0 so that a fast target, w_n
+    # up to 1e9 rad/s, settling in nanoseconds, gets the same relative accuracy)
+    return float(brentq(f, lo, hi, xtol=1e-300, rtol=_RTOL))
+
+
+_RTOL = 4.0 * float(np.finfo(float).eps)

@@ -12,7 +12,7 @@ Each call is timed on its own, the three measurements of a case run in interleav
 (with a pause before each) so that their medians cover the same stretch of time; the
 medians are printed in wall-clock and in CPU time of the calling thread, with the fastest
 call. The machine is shared (other sessions run browsers and test suites on its 2 cores), so
-the wall clock also counts time spent waiting for a core: the 1 ms budget of analyze()
+the wall clock also counts time spent waiting for a core: the 0.3 ms budget of analyze()
 (single-threaded, so its thread's CPU time is its cost on one core) is judged on CPU time.
 The thread's, not the process's: python-control's BLAS worker threads keep spinning for a
 while after its blocks and would be billed to analyze() by ``time.process_time``. The
@@ -23,6 +23,10 @@ too. ``--check`` makes a missed budget exit with status 1.
 ``analyze()`` memoises the plant's state model per (system, full) (frozen inputs, as the
 studio re-analyses one motor under changing gains); the cold figure, with that memo cleared
 before every call, is printed too.
+
+Then the target-system helpers the studio evaluates on every frame, timed the same way:
+``Spec(...).true_settling_time`` (memoised per (zeta_d, w_nd); also with the memo cleared
+before every call) and ``ideal_step`` on a 500-sample grid.
 
 arm: ``robolab.tools.bench_arm.run(repeats)`` (another module), imported lazily.
 """
@@ -37,8 +41,9 @@ from collections.abc import Callable
 
 __all__ = ["ANALYZE_BUDGET", "RATIO_BUDGET", "add_arguments", "run"]
 
-ANALYZE_BUDGET = 1e-3
-"""Median CPU time (calling thread) allowed for one analyze() of the worked PID loop [s]."""
+ANALYZE_BUDGET = 0.3e-3
+"""Median CPU time (calling thread) allowed for one analyze() of the worked PID loop [s]
+(issue 11: a classroom of 30 students re-analysing on every slider event)."""
 
 RATIO_BUDGET = 30.0
 """Required speed-up over the python-control path (medians of wall-clock time)."""
@@ -190,6 +195,7 @@ def _analysis(repeats: int) -> bool:
         design(ctms, Spec(0.05, 0.1), "PID"),
         repeats,
     )
+    _spec_helpers(repeats)
     ok_time = cpu <= ANALYZE_BUDGET
     ok_ratio = ratio >= RATIO_BUDGET
     print(
@@ -199,6 +205,37 @@ def _analysis(repeats: int) -> bool:
         f"({ratio:.1f}x)"
     )
     return ok_time and ok_ratio
+
+
+def _spec_helpers(repeats: int) -> None:
+    """Time the per-frame target-system helpers (thread CPU medians) and print them."""
+    import numpy as np
+
+    from ..core import specs
+    from ..core.specs import Spec, ideal_step
+
+    spec = Spec(0.05, 1.0)
+    t = np.linspace(0.0, 3.0, 500)
+
+    def cold() -> float:
+        specs._spec_settling_time.cache_clear()
+        specs._settling_time.cache_clear()
+        return Spec(0.05, 1.0).true_settling_time
+
+    (_, warm_cpu, _), (_, cold_cpu, _), (_, step_cpu, _) = _time_interleaved(
+        [
+            lambda: Spec(0.05, 1.0).true_settling_time,
+            cold,
+            lambda: ideal_step(spec.zeta, spec.wn, t),
+        ],
+        [repeats, repeats, repeats],
+    )
+    print("target system (176.39), per call")
+    print(
+        f"  Spec(0.05, 1.0).true_settling_time  {warm_cpu * 1e6:8.2f} us CPU"
+        f"   (memo cleared each call: {cold_cpu * 1e6:.2f} us)"
+    )
+    print(f"  ideal_step, 500 samples             {step_cpu * 1e6:8.2f} us CPU")
 
 
 def _arm(repeats: int) -> bool:

@@ -252,7 +252,8 @@ _READY_JS = """
       const n = d && d[0] ? d[0].length : 0;
       // Some series are all gaps (null) by design, e.g. the clipped-amplifier curve when no
       // saturation is simulated: the chart is drawn when any series holds numbers.
-      const y = d ? d.slice(1).some(s => Array.from(s || []).some(v => v !== null && !Number.isNaN(v))) : false;
+      const y = d ? d.slice(1).some(
+        s => Array.from(s || []).some(v => v !== null && !Number.isNaN(v))) : false;
       if (n <= 2 || !y || !u.chart.ctx) return null;
       const title = (u.chart.root.querySelector('.u-title') || {}).textContent || '?';
       times[title] = n;
