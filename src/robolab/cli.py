@@ -16,7 +16,7 @@ _COMMANDS: dict[str, tuple[str, str]] = {
     "shot": ("robolab.tools.shot", "save a headless screenshot of the studio"),
     "bench": ("robolab.tools.bench", "benchmark the analysis engine and the arm simulation"),
     "loadtest": ("robolab.tools.loadtest", "simulate a class of students against a studio"),
-    "lessons": ("robolab.lessons.cli", "list, check and create lesson files"),
+    "lessons": ("robolab.tools.lessons_cmd", "list, check and create lesson files"),
     "class": ("robolab.classroom.cli", "the class directory: export progress"),
 }
 

@@ -1,6 +1,6 @@
 """Every lesson step can be solved, and its check is not true before the student acts.
 
-The replay is :func:`robolab.lessons.replay.replay_lesson`, the same function
+The replay is :func:`robolab.tools.lesson_replay.replay_lesson`, the same function
 ``robolab lessons --check`` runs, so the test and the command cannot drift apart.
 """
 
@@ -15,7 +15,7 @@ from robolab.app.presets import PRESETS, preset_by_name
 from robolab.errors import ParameterError
 from robolab.inputs import check
 from robolab.lessons import load_lesson, load_lessons
-from robolab.lessons.replay import apply_settings, check_values, replay_lesson, step_passes
+from robolab.tools.lesson_replay import apply_settings, check_values, replay_lesson, step_passes
 
 LESSONS = load_lessons()
 

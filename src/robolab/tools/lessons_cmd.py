@@ -21,10 +21,10 @@ import os
 import sys
 from pathlib import Path
 
-from .loader import default_lesson_dir, lesson_files, load_lessons_report
-from .parser import parse_lesson_file
-from .problems import LessonError, LessonProblem
-from .replay import check_values, replay_lesson
+from ..lessons.loader import default_lesson_dir, lesson_files, load_lessons_report
+from ..lessons.parser import parse_lesson_file
+from ..lessons.problems import LessonError, LessonProblem
+from .lesson_replay import check_values, replay_lesson
 
 __all__ = ["add_arguments", "check_files", "run"]
 
@@ -161,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
             if len(items) != 2:
                 print("robolab lessons: usage: robolab lessons new NAME", file=sys.stderr)
                 return 2
-            from .template import new_lesson
+            from ..lessons.template import new_lesson
 
             path = new_lesson(directory, items[1])
             print(

@@ -17,10 +17,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .checks import CheckError
-from .context import namespace
-from .model import Lesson, Step
-from .problems import LessonProblem
+from ..lessons.checks import CheckError
+from ..lessons.context import namespace
+from ..lessons.model import Lesson, Step
+from ..lessons.problems import LessonProblem
 
 __all__ = ["apply_settings", "check_values", "replay_lesson", "step_passes"]
 
