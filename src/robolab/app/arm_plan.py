@@ -56,9 +56,7 @@ __all__ = [
     "robot_by_name",
 ]
 
-ARM_DEFAULTS: dict[str, Any] = {
-    k: INPUTS[k].default for k in ARM_INPUTS if joint_of(k) is None
-}
+ARM_DEFAULTS: dict[str, Any] = {k: INPUTS[k].default for k in ARM_INPUTS if joint_of(k) is None}
 """Arm inputs of a new session (targets come from :func:`arm_defaults`)."""
 
 _DEG = math.pi / 180.0

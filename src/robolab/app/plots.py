@@ -73,7 +73,7 @@ class FigureDict(dict):
     def to_json(self) -> str:
         """JSON text of the figure (strict JSON: no NaN)."""
         if self._json is None:
-            text = json.dumps(_plain(self), separators=(",", ":"))
+            text = json.dumps(self, separators=(",", ":"), default=_plain)
             # The encoder writes non-finite floats as NaN/Infinity tokens; no string of a
             # figure holds those words (names and texts are robolab's own), so they become
             # null, which plotly reads as a gap.
@@ -84,19 +84,12 @@ class FigureDict(dict):
 
 
 def _plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return (
-            [_plain(v) for v in obj]
-            if any(isinstance(v, (dict, list, tuple, np.ndarray)) for v in obj)
-            else list(obj)
-        )
+    # json's C encoder asks for what it does not know: numpy arrays and scalars.
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
         return obj.item()
-    return obj
+    raise TypeError(f"cannot write {type(obj).__name__} into a figure")
 
 
 SCALES: dict[str, vu.Scale] = {
@@ -249,31 +242,47 @@ LOCUS_RESOLUTION = 1e-4
 far below a pixel), so the figure's JSON carries 5-6 digits instead of 17."""
 
 
-def _branch(
-    branch: np.ndarray, xr: tuple[float, float], yr: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray]:
-    """One locus branch as plotted: samples far outside the view become gaps (one per run:
-    they would stretch plotly's autorange on zoom-out and cost JSON), at most about
-    MAX_LOCUS_POINTS samples kept where the branch bends (:func:`robolab.app.wire.
-    keep_indices`), coordinates rounded to :data:`LOCUS_RESOLUTION` of the view."""
+def _branches(
+    roots: np.ndarray, xr: tuple[float, float], yr: tuple[float, float]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The locus branches as plotted: samples far outside the view become gaps (one per run:
+    they would stretch plotly's autorange on zoom-out and cost JSON), about MAX_LOCUS_POINTS
+    gains kept where the branches bend (one choice for all branches:
+    :func:`robolab.app.wire.keep_indices`), coordinates rounded to :data:`LOCUS_RESOLUTION`
+    of the view."""
     from .wire import keep_indices
 
     (x0, x1), (y0, y1) = xr, yr
-    re, im = branch.real.copy(), branch.imag.copy()
+    if roots.ndim != 2 or roots.shape[1] == 0:
+        return []
+    re, im = roots.real.T.copy(), roots.imag.T.copy()  # (branches, gains)
     bx0, bx1, by = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0), 3 * y1
-    out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
+    with np.errstate(invalid="ignore"):
+        out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
     re[out] = np.nan
     im[out] = np.nan
-    # A gap needs one NaN sample: drop the rest of each run.
-    first = out & ~np.concatenate([[False], out[:-1]])
-    sel = np.nonzero(~out | first)[0]
-    re, im = re[sel], im[sel]
     wx, wy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
-    keep = keep_indices(np.arange(re.size, dtype=float), [re / wx, im / wy], MAX_LOCUS_POINTS)
-    re, im = re[keep], im[keep]
+    # Gaps choose no samples (their branches count as flat there); where a branch leaves or
+    # enters the view is kept, so each gap stays where it was.
+    shown = ~out.all(axis=1)
+    curves = np.vstack([np.where(out, 0.0, re / wx)[shown], np.where(out, 0.0, im / wy)[shown]])
+    edges = np.flatnonzero(np.diff(out[shown].astype(np.int8), axis=1).any(axis=0))
+    keep = keep_indices(
+        np.arange(re.shape[1], dtype=float),
+        curves,
+        MAX_LOCUS_POINTS,
+        forced=[*edges.tolist(), *(edges + 1).tolist()],
+    )
     q = LOCUS_RESOLUTION * max(wx, wy)
     decimals = max(0, int(-math.floor(math.log10(q)))) if q > 0 and math.isfinite(q) else 6
-    return np.round(re, decimals), np.round(im, decimals)
+    re, im, out = np.round(re[:, keep], decimals), np.round(im[:, keep], decimals), out[:, keep]
+    result = []
+    for j in range(re.shape[0]):
+        # A gap needs one NaN sample: drop the rest of each run.
+        o = out[j]
+        sel = ~o | np.concatenate([[True], ~o[:-1]])
+        result.append((re[j][sel], im[j][sel]))
+    return result
 
 
 def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
@@ -298,8 +307,7 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                 )
             )
     roots = np.asarray(analysis.locus.roots)
-    for j in range(roots.shape[1] if roots.ndim == 2 else 0):
-        re, im = _branch(roots[:, j], (x0, x1), (y0, y1))
+    for j, (re, im) in enumerate(_branches(roots, (x0, x1), (y0, y1))):
         traces.append(
             dict(
                 type="scatter",

@@ -34,48 +34,48 @@ WireSeries = Any
 
 def keep_indices(
     x: np.ndarray,
-    curves: Sequence[np.ndarray],
+    curves: Sequence[np.ndarray] | np.ndarray,
     budget: int = CHART_BUDGET,
     forced: Sequence[int] = (),
 ) -> np.ndarray:
     """About ``budget`` sorted sample indices that keep ``curves`` (over ``x``) looking the same.
 
-    Each curve is scaled to the common y range and x to [0, 1]; a sample's weight is the
-    arc length of its segment plus the square root of its largest second difference, and
-    an index is kept each time the running weight passes a multiple of total/budget. First,
-    last and ``forced`` indices (peaks, markers) are always kept. Non-finite samples are
-    kept too (they break a line; dropping one would join its neighbours).
+    The curves are scaled by their common y range and x to [0, 1]; a sample's weight is the
+    length of its segment (x step plus the largest y step) plus the square root of its
+    largest second difference, and an index is kept each time the running weight passes a
+    multiple of total/budget. First, last and ``forced`` indices (peaks, markers) are always
+    kept, and so are non-finite samples (they break a line; dropping one would join its
+    neighbours). Written with few numpy calls: it runs for every chart of every frame.
     """
     x = np.asarray(x, dtype=float)
     n = x.size
-    extra = [i for i in forced if 0 <= i < n]
     if n <= budget or n < 3:
         return np.arange(n)
-    Y = np.vstack([np.asarray(c, dtype=float) for c in curves]) if curves else np.zeros((1, n))
-    bad = ~np.all(np.isfinite(Y), axis=0)
-    Yf = np.where(np.isfinite(Y), Y, 0.0)
-    span = float(np.ptp(Yf)) or 1.0
-    Yn = Yf / span
-    xr = float(x[-1] - x[0]) or 1.0
-    xn = (x - x[0]) / xr
-    seg = np.hypot(np.diff(xn), np.abs(np.diff(Yn, axis=1)).max(axis=0))
-    curv = np.zeros(n)
-    curv[1:-1] = np.sqrt(np.abs(Yn[:, :-2] - 2.0 * Yn[:, 1:-1] + Yn[:, 2:]).max(axis=0))
-    w = curv.copy()
-    w[1:] += seg
-    total = float(w.sum())
-    if not total > 0:
-        idx = np.linspace(0, n - 1, budget).round().astype(int)
-    else:
-        cum = np.cumsum(w) * (budget / total)
-        step = np.floor(cum)
-        idx = np.nonzero(np.diff(step, prepend=-1.0) > 0)[0]
-    more = np.nonzero(bad)[0]
+    Y = np.atleast_2d(np.asarray(curves, dtype=float)) if len(curves) else np.zeros((1, n))
+    finite = np.isfinite(Y)
+    ok = bool(finite.all())
+    if not ok:
+        Y = np.where(finite, Y, 0.0)
+    span = float(Y.max() - Y.min()) or 1.0
+    d = np.diff(Y, axis=1)
+    w = np.empty(n)
+    w[0] = 0.0
+    w[1:] = np.abs(d).max(axis=0) * (1.0 / span) + np.diff(x) * (1.0 / (float(x[-1] - x[0]) or 1.0))
+    w[1:-1] += np.sqrt(np.abs(np.diff(d, axis=1)).max(axis=0) * (1.0 / span))
+    cum = np.cumsum(w)
+    cum *= budget / cum[-1]
+    idx = np.flatnonzero(np.diff(np.floor(cum), prepend=-1.0))
+    extra = [i for i in forced if 0 <= i < n]
+    if ok and not extra and idx[-1] == n - 1:
+        return idx
+    more = np.flatnonzero(~finite.all(axis=0)) if not ok else np.zeros(0, dtype=int)
     return np.unique(np.concatenate([idx, [0, n - 1], np.asarray(extra, dtype=int), more]))
 
 
 def _as_list(a: np.ndarray) -> list[float | None]:
-    return [None if v != v or v in (np.inf, -np.inf) else v for v in a.tolist()]
+    if np.isfinite(a).all():
+        return a.tolist()
+    return [v if v == v and abs(v) != np.inf else None for v in a.tolist()]
 
 
 def chart(

@@ -70,6 +70,9 @@ class Host(Protocol):
     def set_quiet(self, key: str, value: Any) -> None:
         """Record ``value`` for ``key`` without a recomputation (designed gains)."""
 
+    def refresh(self) -> None:
+        """Compute and push one more frame from the same inputs."""
+
     def values(self) -> dict[str, Any]:
         """A copy of the newest inputs."""
 

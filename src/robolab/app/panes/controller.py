@@ -87,6 +87,7 @@ class ControllerPane:
     def __init__(self, host: Host, values: dict[str, Any]) -> None:
         gui, p = host.gui, host.panels
         self._host = host
+        self._shown: tuple[bool, ...] | None = None
         self.folder = p.add("controller_folder", gui.add_folder("Controller"))
         with self.folder:
             self.arm_folder = p.add("arm_folder", gui.add_folder("Arm: all joints", visible=False))
@@ -136,11 +137,16 @@ class ControllerPane:
             if p.fields[k].value != text:
                 p.fields[k].set(text)
         self._show(part)
-        self.arm_folder.visible = part.arm
-        self.single_note.visible = part.arm
-        self.multi_hint.visible = not part.arm
+        if previous is None or part.arm != previous.arm:
+            self.arm_folder.visible = part.arm
+            self.single_note.visible = part.arm
+            self.multi_hint.visible = not part.arm
 
     def _show(self, v: Any) -> None:
+        key = (v.show_kd, v.show_ki, v.manual, v.show_d, v.show_match)
+        if key == self._shown:
+            return  # every slider event comes here: skip eight unchanged property writes
+        self._shown = key
         f, i = self._host.panels.fields, self._host.panels.inputs
         f["Kd"].visible = v.show_kd
         f["Ki"].visible = v.show_ki

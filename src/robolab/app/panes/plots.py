@@ -160,9 +160,11 @@ class PlotsPane:
         ):
             if changed(part, previous, name):
                 set_uplot(handle, getattr(part, name))
-        self.terms.visible = part.show_terms
-        self.voltage.visible = part.show_voltage
-        self.disturbance.visible = part.show_voltage
+        if previous is None or part.show_terms != previous.show_terms:
+            self.terms.visible = part.show_terms
+        if previous is None or part.show_voltage != previous.show_voltage:
+            self.voltage.visible = part.show_voltage
+            self.disturbance.visible = part.show_voltage
 
     def close(self) -> None:
         pass
