@@ -47,6 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Students can switch robots in the page (catalogue names only).",
     )
     parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="studio processes sharing the port (default: one per CPU core, here "
+        f"{_default_workers()}). Each student's studio lives in one of them; more processes use "
+        "more cores for a large class. 1 runs everything in this process.",
+    )
+    parser.add_argument(
         "--lesson",
         default=None,
         metavar="ID",
@@ -55,30 +64,88 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _default_workers() -> int:
+    from .workers import default_workers
+
+    return default_workers()
+
+
+class _Running:
+    """What ``run`` serves with: one in-process studio, or several worker processes."""
+
+    def __init__(self, args: argparse.Namespace, workers: int) -> None:
+        self.workers = workers
+        self.studio: Any = None
+        self.pool: Any = None
+        if workers == 1:
+            from .server import Studio
+
+            self.studio = Studio(
+                host=args.host, port=args.port, robot=args.robot, lesson=args.lesson
+            )
+            self.port, self.port_moved = self.studio.port, self.studio.port_moved
+            self.lesson, self.lesson_warning = self.studio.lesson, self.studio.lesson_warning
+            return
+        from ..lessons import find_lesson, load_lessons_report
+        from .scene import resolve_robot
+        from .workers import WorkerOptions, Workers
+
+        # Refuse a bad robot or lesson here, with the one-process messages, before any
+        # worker starts.
+        resolve_robot(args.robot)
+        lessons, problems = load_lessons_report()
+        self.lesson = find_lesson(args.lesson, lessons) if args.lesson else None
+        self.lesson_warning = "" if not problems else f"lessons not loaded: {problems[0]}"
+        opts = WorkerOptions(host=args.host, port=args.port, robot=args.robot, lesson=args.lesson)
+        self.pool = Workers(opts, workers)
+        self.port, self.port_moved = self.pool.port, self.pool.port_moved
+
+    def url(self, host: str) -> str:
+        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
+        return f"http://{shown}:{self.port}/"
+
+    def stop(self) -> None:
+        if self.studio is not None:
+            self.studio.stop()
+        if self.pool is not None:
+            self.pool.stop()
+
+
 def run(args: argparse.Namespace) -> int:
     """Start the studio, print where to open it, serve until Ctrl-C (or SIGTERM)."""
-    from .server import Studio
+    from .server import lan_addresses
 
     if not 0 <= int(args.port) <= 65535:
         print(f"robolab serve: --port must be in 0..65535 (got {args.port})", file=sys.stderr)
         return 2
+    workers = _default_workers() if args.workers is None else int(args.workers)
+    if not 1 <= workers <= 64:
+        print(f"robolab serve: --workers must be in 1..64 (got {workers})", file=sys.stderr)
+        return 2
+    from .workers import reuse_port_supported
+
+    if workers > 1 and not reuse_port_supported():
+        print("robolab serve: several workers need Linux; serving with one.", file=sys.stderr)
+        workers = 1
     try:
-        studio = Studio(host=args.host, port=args.port, robot=args.robot, lesson=args.lesson)
+        studio = _Running(args, workers)
     except RobolabError as exc:
         print(f"robolab serve: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"robolab serve: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 2
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"robolab serve: {exc}", file=sys.stderr)
+        return 1
 
     if studio.port_moved:
-        print(
-            f"robolab serve: port {studio.requested_port} is busy; using port {studio.port} "
-            "instead."
-        )
-    print(f"robolab studio is running. Open {studio.url} in a browser.")
-    lan = studio.lan_urls()
+        print(f"robolab serve: port {args.port} is busy; using port {studio.port} instead.")
+    print(f"robolab studio is running. Open {studio.url(args.host)} in a browser.")
+    if workers > 1:
+        print(f"Serving with {workers} studio processes (one per core), each student in one.")
     if args.host in ("0.0.0.0", ""):
+        lan = [f"http://{a}:{studio.port}/" for a in lan_addresses()]
         if lan:
             print("Students on the same network type: " + "  or  ".join(lan))
         else:
@@ -101,6 +168,9 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        # A second Ctrl-C (or the terminal's SIGINT reaching us twice) must not cut the
+        # shutdown short and leave worker processes behind.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, old)
         print("\nrobolab serve: stopping…", flush=True)
         studio.stop()
