@@ -1,0 +1,158 @@
+"""``robolab serve --workers N``: several studio processes on one port, each student in one.
+
+Real processes and real websocket clients; which process holds a connection is read from
+/proc (each worker's sockets), not from anything the studio reports.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from robolab.app.workers import reuse_port_supported
+
+pytestmark = pytest.mark.skipif(not reuse_port_supported(), reason="needs Linux SO_REUSEPORT")
+
+
+def serve(*args: str) -> subprocess.Popen[str]:
+    """Start ``python -m robolab serve ARGS`` with line-buffered text output."""
+    return subprocess.Popen(
+        [sys.executable, "-u", "-m", "robolab", "serve", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def read_until(proc: subprocess.Popen[str], marker: str) -> list[str]:
+    """Lines printed until one contains ``marker``."""
+    lines: list[str] = []
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line.rstrip("\n"))
+        if marker in line:
+            return lines
+    raise AssertionError(f"{marker!r} never printed; output: {lines}")
+
+
+def children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == pid:
+            out.append(int(d.name))
+    return out
+
+
+def workers_of(pid: int) -> list[int]:
+    """The studio workers of a ``robolab serve`` process (its spawned children)."""
+    found = []
+    for c in children(pid):
+        try:
+            cmd = Path(f"/proc/{c}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmd:
+            found.append(c)
+    return found
+
+
+def established(pid: int, port: int) -> int:
+    """Established TCP connections of process ``pid`` on local port ``port``."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        m = re.fullmatch(r"socket:\[(\d+)\]", target)
+        if m:
+            inodes.add(m.group(1))
+    n = 0
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        f = line.split()
+        local_port = int(f[1].split(":")[1], 16)
+        if local_port == port and f[3] == "01" and f[9] in inodes:  # 01 = ESTABLISHED
+            n += 1
+    return n
+
+
+def wait_for(pred, timeout: float = 120.0) -> bool:
+    """Poll ``pred()`` until true (processes start and connect at their own pace)."""
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
+def test_two_workers_share_the_port_and_the_class() -> None:
+    """Both workers listen on the printed port and both hold students' connections."""
+    from robolab.tools.bench_arm_studio import HeadlessClient
+
+    proc = serve("--port", "0", "--workers", "2")
+    clients = []
+    try:
+        text = "\n".join(read_until(proc, "Press Ctrl-C"))
+        assert "Serving with 2 studio processes" in text
+        (port,) = (int(p) for p in re.findall(r"http://127\.0\.0\.1:(\d+)/", text))
+        pids = workers_of(proc.pid)
+        assert len(pids) == 2
+        # 16 students: the kernel spreads them; all on one of two workers would be 2^-15.
+        clients = [HeadlessClient(f"http://127.0.0.1:{port}/") for _ in range(16)]
+        assert wait_for(lambda: all(c.counts()[0] > 0 for c in clients))
+        per_worker = [established(p, port) for p in pids]
+        assert sum(per_worker) == 16 and min(per_worker) >= 1, per_worker
+    finally:
+        for c in clients:
+            c.close()
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    assert "stopped" in rest and "Traceback" not in rest
+
+
+def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced() -> None:
+    """A killed worker comes back; after Ctrl-C no worker process is left."""
+    proc = serve("--port", "0", "--workers", "2")
+    try:
+        read_until(proc, "Press Ctrl-C")
+        first = workers_of(proc.pid)
+        assert len(first) == 2
+        os.kill(first[0], signal.SIGKILL)
+        assert wait_for(
+            lambda: len(workers_of(proc.pid)) == 2 and first[0] not in workers_of(proc.pid)
+        )
+        now = workers_of(proc.pid)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    assert wait_for(lambda: not any(Path(f"/proc/{p}").exists() for p in now), 30)
+
+
+def test_bad_worker_counts_are_refused() -> None:
+    """--workers 0 exits 2 with the range."""
+    out = subprocess.run(
+        [sys.executable, "-m", "robolab", "serve", "--workers", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2
+    assert out.stderr.strip() == "robolab serve: --workers must be in 1..64 (got 0)"
