@@ -42,6 +42,7 @@ from .panes.plots import PlotsPane
 from .panes.result import ResultPane
 from .panes.robot import RobotPane
 from .panes.scene3d import Scene3DPane
+from .panes.share import SharePane
 from .panes.simulation import SimulationPane
 from .panes.specs import SpecsPane
 from .panes.status import StatusPane
@@ -50,6 +51,8 @@ from .worker import CoalescingWorker
 
 if TYPE_CHECKING:
     from ..arm import Robot
+    from ..classroom import Design
+    from .classlink import ClassLink
 
 __all__ = ["Session"]
 
@@ -74,6 +77,8 @@ class Session:
 
     ``robots`` are the names the robot dropdown offers (default: the catalogue, plus
     ``robot`` itself when it is a user URDF); choosing one loads it by catalogue name only.
+    ``classroom`` links the session to the class directory (the student's name, Share and
+    Open, the dashboard's snapshot); ``design`` is a shared design to start from.
     """
 
     def __init__(
@@ -86,6 +91,8 @@ class Session:
         lessons: tuple[Lesson, ...] = (),
         lesson: Lesson | None = None,
         robots: tuple[str, ...] | None = None,
+        classroom: ClassLink | None = None,
+        design: Design | None = None,
     ) -> None:
         self.target = target
         """Where the GUI and scene live (a ``viser.ClientHandle``)."""
@@ -128,14 +135,22 @@ class Session:
                 defaults = arm_defaults(robot)
                 self._values.update({k: v for k, v in defaults.items() if k not in (values or {})})
         self._panes: dict[str, Pane] = {}
-        self._build(robot, lessons, lesson)
+        self._build(robot, lessons, lesson, classroom)
         self.worker = CoalescingWorker(self._job, name=f"robolab-{self.name}")
         """The session's recompute thread."""
         if lesson is not None and "lesson" in self._panes:
             self.pane("lesson").open(lesson)
+        if design is not None and "share" in self._panes:
+            self.pane("share").load(design)
         self.worker.wake()
 
-    def _build(self, robot: Robot | None, lessons: tuple[Lesson, ...], lesson: Lesson | None):
+    def _build(
+        self,
+        robot: Robot | None,
+        lessons: tuple[Lesson, ...],
+        lesson: Lesson | None,
+        classroom: ClassLink | None,
+    ) -> None:
         # The page, top to bottom: the panes are built in this order on the left panel, then
         # the Design panel on the right.
         gui, v = self.gui, self._values
@@ -162,6 +177,11 @@ class Session:
         self._add(ArmPane(self))
         if lessons:
             self._add(LessonPane(self, lesson_folder, lessons))
+        if classroom is not None:
+            key, number = classroom.new_session()
+            share = self._add(SharePane(self, classroom, key, number))
+            # Right under the status line, above the lesson (folders keep their order).
+            share.folder.order = (self.panels.status.order + lesson_folder.order) / 2
         if robot is not None:
             self._set_robot(robot)
         else:
@@ -224,6 +244,13 @@ class Session:
             hook = getattr(pane, "inputs_changed", None)
             if hook is not None:
                 hook(values)
+
+    def refresh(self) -> None:
+        """Compute and push one more frame from the same inputs (a pane's state changed)."""
+        if self._closed:
+            return
+        with self._lock:
+            self._bump()
 
     def set_quiet(self, key: str, value: Any) -> None:
         """Record ``value`` for ``key`` without a recomputation (what the studio wrote back

@@ -156,6 +156,9 @@ class Snapshot:
     real part at most -sigma; None when the spec is invalid."""
     updated: float = 0.0
     """When the row was last written [Unix time, s] (set by :meth:`ClassStore.publish`)."""
+    design: str = ""
+    """The session's whole design (:meth:`Design.to_json`), for "Show this design"; "" when
+    it has none yet."""
 
 
 @dataclass(frozen=True)
@@ -227,6 +230,7 @@ def _snapshot_data(s: Snapshot) -> str:
             "settling_met": None if s.settling_met is None else bool(s.settling_met),
             "poles": [[float(re), float(im)] for re, im in s.poles],
             "spec_region": None if s.spec_region is None else [float(v) for v in s.spec_region],
+            "design": str(s.design),
         },
         separators=(",", ":"),
     )
@@ -252,6 +256,7 @@ def _snapshot_from_row(key: str, name: str, connected: bool, updated: float, dat
         poles=tuple((float(re), float(im)) for re, im in d.get("poles", ())),
         spec_region=None if region is None else (float(region[0]), float(region[1])),
         updated=updated,
+        design=str(d.get("design", "")),
     )
 
 

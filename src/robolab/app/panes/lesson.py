@@ -121,6 +121,17 @@ class LessonPane:
                 self.choose.value = lesson.title
         self._show_step(apply=True)
 
+    def resume(self, lesson_id: str | None, step: int) -> None:
+        """Show lesson ``lesson_id`` at ``step`` without applying its settings (a shared
+        design or a returning student brings the inputs); an unknown id closes the lesson."""
+        lesson = next((x for x in self._lessons.values() if x.id == lesson_id), None)
+        with self._lock:
+            self.lesson = lesson
+            self.step = 0 if lesson is None else max(0, min(int(step), len(lesson.steps) - 1))
+        with self._host.echo.suppressed():
+            self.choose.value = lesson.title if lesson is not None else NO_LESSON
+        self._show_step(apply=False)
+
     def go(self, index: int) -> None:
         """Open step ``index`` (clamped to the lesson) and apply its settings."""
         with self._lock:
