@@ -1,12 +1,15 @@
 """Every readout the studio writes, in one place: numbers and messages to Markdown/HTML.
 
 Pure functions of robolab's results (no viser). Each names the chapter equation it shows.
+The readouts of a motor, a spec and gains are memoised (frozen, hashable inputs): a drag of
+one slider rewrites only the readout it changes.
 Everything a student typed, a robot file named or a simulation reported is escaped here
 (:func:`esc`): viser's Markdown renders raw HTML.
 """
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 from collections.abc import Sequence
@@ -74,6 +77,7 @@ def pole(p: complex) -> str:
 # -- single joint ---------------------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=256)
 def motor_md(m: Motor) -> str:
     """Motor readouts: J (176.1), T_m (176.5), K_m (176.6), poles, the 3x rule."""
     ratio = m.dominant_pole_ratio
@@ -97,6 +101,7 @@ def motor_md(m: Motor) -> str:
     return md
 
 
+@functools.lru_cache(maxsize=256)
 def spec_md(s: Spec) -> str:
     """Spec readouts: zeta_d, w_nd (corrected 176.15-176.16), sigma (176.14), w_d (176.41)."""
     return "\n".join(
@@ -112,6 +117,7 @@ def spec_md(s: Spec) -> str:
     )
 
 
+@functools.lru_cache(maxsize=256)
 def gains_md(g: Gains, designed: bool) -> str:
     """Controller readouts: gains, zeros of K(s), the PID's extra pole, zeta reached."""
     rows = ["| | |", "|---|---|", f"| K_p | {g.Kp:.6g} V/rad |"]

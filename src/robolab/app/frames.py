@@ -46,7 +46,7 @@ class FrameMaker:
         if cached is not None and cached[0] == key:
             single = cached[1]
         else:
-            single = compute_single(inputs)
+            single = compute_single(inputs, lean=True)
             self._single = (key, single)
         if not is_arm(robot):
             return single

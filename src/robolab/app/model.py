@@ -93,12 +93,13 @@ def inputs_from_preset(preset: int | str = 0) -> dict[str, Any]:
 
 
 SINGLE_KEYS: tuple[str, ...] = tuple(
-    row.name for row in INPUTS.values() if row.panel not in ("arm", "target", "robot", "plots")
+    row.name for row in INPUTS.values() if row.panel not in ("arm", "target", "robot")
 )
-"""Inputs the single-joint studio computes from (what :func:`compute_single` depends on)."""
+"""Inputs the single-joint studio computes from (what :func:`compute_single` depends on;
+the plot choices too, since a lean frame leaves out the charts not shown)."""
 
 DEFAULTS: dict[str, Any] = {
-    **{k: row.default for k, row in INPUTS.items() if k in SINGLE_KEYS or row.panel == "plots"},
+    **{k: INPUTS[k].default for k in SINGLE_KEYS},
     "preset": PRESETS[0].key,
     **inputs_from_preset(0),
 }
@@ -247,8 +248,12 @@ def _readouts(
     return motor, spec, motor_md, spec_md
 
 
-def compute_single(inputs: Mapping[str, Any]) -> Frame:
-    """The single-joint part of :func:`compute`: design and analysis of the Motor panel."""
+def compute_single(inputs: Mapping[str, Any], *, lean: bool = False) -> Frame:
+    """The single-joint part of :func:`compute`: design and analysis of the Motor panel.
+
+    ``lean`` (the studio's own frames) leaves out the plot data of charts the inputs do not
+    show: the voltage and disturbance charts without ``voltage_plots``, the PD terms without
+    ``pd_terms`` (their warnings and the analysis are the same)."""
     errors: dict[str, str] = {}
 
     def fail(exc: RobolabError, default: str) -> None:
@@ -342,13 +347,15 @@ def compute_single(inputs: Mapping[str, Any]) -> Frame:
         locus = plots.locus_figure(a, spec)
         step_pd = voltage_pd = dist_pd = terms_pd = None
         link = None
+        show_voltage = not lean or bool(inputs.get("voltage_plots"))
         if a.stable:
             step_pd = plots.step_plot(a, spec, saturated)
             # An invalid V_max (or step) is reported in its panel; keep the last voltage plot.
-            if math.isfinite(v_max) and math.isfinite(step):
+            if math.isfinite(v_max) and math.isfinite(step) and show_voltage:
                 voltage_pd = plots.voltage_plot(a, step, v_max, saturated)
-            dist_pd = plots.disturbance_plot(a)
-            if gains.controller == "PD":
+            if show_voltage:
+                dist_pd = plots.disturbance_plot(a)
+            if gains.controller == "PD" and (not lean or bool(inputs.get("pd_terms"))):
                 plant = motor.plant()
                 terms_pd = plots.pd_terms_plot(a, plant.K_m, plant.T_m)
             s = step if math.isfinite(step) else 1.0

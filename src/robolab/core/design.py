@@ -13,6 +13,7 @@ unity feedback with the target 176.17 (times ``s + d`` for PID, 176.48):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -102,9 +103,11 @@ class Gains:
         """Denominator of K(s): s for PID (176.45), 1 otherwise."""
         return np.array([1.0, 0.0]) if self.controller == "PID" else np.array([1.0])
 
-    @property
+    @functools.cached_property
     def zeros(self) -> tuple[complex, ...]:
-        """Zeros of K(s), which are the closed-loop zeros under unity feedback (176.30, 176.46)."""
+        """Zeros of K(s), which are the closed-loop zeros under unity feedback (176.30, 176.46).
+
+        Computed once per Gains (the design, its warnings and the readout all ask)."""
         num = self.num
         scale = float(np.max(np.abs(num)))
         if scale == 0.0:
