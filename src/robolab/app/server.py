@@ -20,6 +20,7 @@ import viser
 
 from ..errors import RobolabError
 from ..lessons import Lesson, find_lesson, load_lessons
+from . import guard
 from .scene import resolve_robot
 
 if TYPE_CHECKING:
@@ -104,6 +105,10 @@ class Studio:
         # viser prints its own banner with a localhost URL; the command prints ours.
         with contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="robolab", verbose=False)
+        # -- guard (issue 10): hostile input, malformed frames, allocator (see guard.py) --
+        guard.install(self.server)
+        self._skipped: set[int] = set()  # tabs closed before their studio was built
+        # -- end guard --
         self.host = host
         """Bind address."""
         self.port: int = self.server.get_port()
@@ -138,6 +143,17 @@ class Studio:
         return [f"http://{a}:{self.port}/" for a in lan_addresses()]
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        # -- guard (issue 10): name the tab in guard lines; no studio for a closed tab --
+        tab = guard.guard_client(client, f"client-{client.client_id}")
+        if not tab.alive():
+            with self._lock:
+                if client.client_id in self._gone:
+                    self._gone.discard(client.client_id)
+                else:
+                    self._skipped.add(client.client_id)
+            tab.closed()
+            return
+        # -- end guard --
         try:
             session = Session(
                 client,
@@ -159,15 +175,20 @@ class Studio:
             self._changed.notify_all()
         if stale:  # the tab closed while its studio was being built
             session.close()
+            tab.closed()  # guard: pushes to this tab warn again from now on
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             session = self.sessions.pop(client.client_id, None)
             if session is None:
-                self._gone.add(client.client_id)
+                if client.client_id in self._skipped:  # guard: no studio was built for it
+                    self._skipped.discard(client.client_id)
+                else:
+                    self._gone.add(client.client_id)
             self._changed.notify_all()
         if session is not None:
             session.close()
+            guard.session_closed(client)  # guard: pushes to this tab warn again from now on
 
     def wait_sessions(self, count: int, timeout: float = 30.0) -> list[Session]:
         """Block until ``count`` sessions are live; return them (oldest first)."""
