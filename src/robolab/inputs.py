@@ -294,6 +294,9 @@ _ROWS: tuple[Input, ...] = (
     _flag("voltage_plots", "plots", "Show motor voltage and load disturbance", False,
           hint="Add the motor command e_m(t) against the amplifier limit (176.11) and the "
           "response to a step load torque below the step response."),
+    _flag("present", "plots", "Presentation mode (projector)", False,
+          hint="Large type, thick lines and markers, darker colours: for the back row of a "
+          "lecture room. The page's own setting; a lesson or a shared design may carry it."),
     # -- simulation -------------------------------------------------------------------------
     _text("V_max", "simulation", "V_max", "V", 0.0, 1e6, (0, 3), low_open=True, default="12",
           hint="Amplifier limit: the largest voltage it delivers."),

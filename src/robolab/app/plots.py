@@ -51,11 +51,248 @@ MAX_LOCUS_POINTS = 90
 """Samples per root-locus branch in the plotly figure at most about (plotly resends the whole
 JSON; they are kept where the branch bends)."""
 
-C_RESPONSE = "#1f5fbf"
-C_TARGET = "#7f7f7f"
-C_SPEC = "#2ca02c"
-C_LIMIT = "#d62728"
-C_SAT = "#ff7f0e"
+
+# -- styles (issue 15): colours, line widths, markers, axis sizes --------------------------
+
+
+@dataclass(frozen=True)
+class Palette:
+    """The colours of the plots' roles (hex, drawn on white)."""
+
+    response: str
+    """The response and the locus branches."""
+    target: str
+    """The ideal second-order response (dashed)."""
+    spec: str
+    """What meets the spec: the +/-2 % band, the settled marker, the desired poles."""
+    limit: str
+    """Limits: the overshoot limit, +/-V_max, the peak marker, the closed-loop poles."""
+    saturation: str
+    """The clipped-amplifier curves and the PD derivative term."""
+    joints: tuple[str, ...]
+    """The arm chart's series in turn (repeated dashed past the end)."""
+
+    @property
+    def roles(self) -> dict[str, str]:
+        """The five role colours by name (what a chart shows together)."""
+        return {
+            "response": self.response,
+            "target": self.target,
+            "spec": self.spec,
+            "limit": self.limit,
+            "saturation": self.saturation,
+        }
+
+
+@dataclass(frozen=True)
+class Style:
+    """How the charts are drawn: the normal studio, or presentation mode (a projector)."""
+
+    present: bool
+    """Whether this is presentation mode."""
+    line: float
+    """Width of the main curves [CSS px]."""
+    thin: float
+    """Width of reference lines (limits, band, ideal response) [CSS px]."""
+    marker: float
+    """Diameter of the peak and settled markers [CSS px]."""
+    font_px: int
+    """Size of the axis tick labels (uPlot and plotly) [CSS px]."""
+    palette: Palette
+    """The colours."""
+
+    @property
+    def axis_font(self) -> str:
+        """CSS font of uPlot's axis labels (uPlot's own default family)."""
+        return f"{self.font_px}px system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif"
+
+
+NORMAL_PALETTE = Palette(
+    response="#1f5fbf",
+    target="#000000",
+    spec="#00a087",
+    limit="#b8002e",
+    saturation="#e08a00",
+    joints=("#000000", "#e69f00", "#6699cc", "#882255", "#117733", "#7f3fbf"),
+)
+"""Colours of the normal studio, chosen to stay apart under protanopia, deuteranopia and
+tritanopia (tests/app/test_app_layout.py states the smallest CIEDE2000 distance)."""
+
+PRESENT_PALETTE = Palette(
+    response="#003f8c",
+    target="#000000",
+    spec="#00806a",
+    limit="#c4003a",
+    saturation="#d17a00",
+    joints=NORMAL_PALETTE.joints,
+)
+"""Presentation mode's colours: darker (at least 3:1 against white, most above 4.5:1), still
+apart under the three colour-vision deficiencies (the joints keep the normal set: a darker
+blue or orange there falls onto the purple under deuteranopia)."""
+
+NORMAL = Style(present=False, line=2.0, thin=1.0, marker=9.0, font_px=12, palette=NORMAL_PALETTE)
+"""The normal studio's chart style."""
+PRESENT = Style(present=True, line=4.0, thin=2.5, marker=14.0, font_px=17, palette=PRESENT_PALETTE)
+"""Presentation mode's chart style: thicker lines, larger markers and type."""
+
+
+def style_for(present: bool) -> Style:
+    """:data:`PRESENT` or :data:`NORMAL`."""
+    return PRESENT if present else NORMAL
+
+
+C_RESPONSE = NORMAL_PALETTE.response
+C_TARGET = NORMAL_PALETTE.target
+C_SPEC = NORMAL_PALETTE.spec
+C_LIMIT = NORMAL_PALETTE.limit
+C_SAT = NORMAL_PALETTE.saturation
+
+# Advance widths of the glyphs of a tick label [em], the widest of the sans-serif fonts a
+# browser falls back to (DejaVu Sans on Linux: digits 0.636 em, U+2212 minus 0.838 em).
+_EM_DIGIT = 0.64
+_EM_MINUS = 0.84  # plotly's U+2212
+_EM_HYPHEN = 0.40  # uPlot's "-" (Intl.NumberFormat)
+_EM_POINT = 0.33  # "." and ","
+
+
+def _decimals(incr: float) -> int:
+    """Decimals of the multiples of ``incr`` (1, 2, 2.5 or 5 times a power of ten)."""
+    k = math.floor(math.log10(incr) + 1e-9)
+    mant = incr / 10.0**k
+    return max(0, -k + (1 if abs(mant - 2.5) < 1e-6 else 0))
+
+
+def _nice_up(x: float, mantissas: tuple[float, ...]) -> float:
+    """The smallest m * 10**k >= x with m in ``mantissas`` (ascending, ending with 10)."""
+    k = math.floor(math.log10(x))
+    for m in mantissas:
+        if m * 10.0**k >= x * (1 - 1e-9):
+            return m * 10.0**k
+    return 10.0 ** (k + 1)
+
+
+def tick_label(value: float, decimals: int, minus: str = "-", group: bool = True) -> str:
+    """``value`` written as an axis writes it: ``decimals`` decimals, thousands grouped."""
+    text = f"{abs(value):,.{decimals}f}" if group else f"{abs(value):.{decimals}f}"
+    return (minus if value < 0 and float(text.replace(",", "")) != 0 else "") + text
+
+
+def label_width(text: str, font_px: float) -> float:
+    """Width of a tick label ``text`` at ``font_px`` [CSS px] (an upper estimate)."""
+    em = 0.0
+    for ch in text:
+        if ch.isdigit():
+            em += _EM_DIGIT
+        elif ch == "\u2212":
+            em += _EM_MINUS
+        elif ch == "-":
+            em += _EM_HYPHEN
+        elif ch in ".,":
+            em += _EM_POINT
+        else:
+            em += 0.7  # letters of an SI suffix; none is expected
+    return em * font_px
+
+
+def axis_labels(
+    lo: float,
+    hi: float,
+    *,
+    pad: float,
+    max_ticks: int,
+    mantissas: tuple[float, ...],
+    max_decimals: int,
+    minus: str,
+    group: bool,
+) -> list[str]:
+    """The longest tick labels an axis over data ``[lo, hi]`` can show: its range padded by
+    ``pad`` of the span on both sides, at the finest increment that leaves ``max_ticks``
+    ticks, written with at most ``max_decimals`` decimals (both ends and the sign)."""
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return ["0"]
+    if hi < lo:
+        lo, hi = hi, lo
+    span = hi - lo
+    if span <= 0:
+        span = abs(hi) * 0.1 or 1.0
+    lo, hi = lo - pad * span, hi + pad * span
+    incr = _nice_up((hi - lo) / max(2, max_ticks), mantissas)
+    d = min(max_decimals, _decimals(incr))
+    # The ticks nearest the ends have the most digits.
+    ends = [math.floor(lo / incr) * incr, math.ceil(hi / incr) * incr]
+    return [tick_label(v, d, minus, group) for v in ends]
+
+
+def uplot_y_size(lo: float, hi: float, style: Style) -> int:
+    """Width [CSS px] of a uPlot y axis whose data span ``[lo, hi]``: room for its longest
+    tick label (uPlot pads an auto range by 10 %, ticks at least 30 px apart on charts up to
+    600 px, ``Intl.NumberFormat``: hyphen minus, grouped thousands, at most 3 decimals) plus
+    the tick (10 px) and the gap (5 px); a multiple of 4, at least 40."""
+    labels = axis_labels(
+        lo,
+        hi,
+        pad=0.1,
+        max_ticks=20,
+        mantissas=(1, 2, 2.5, 5, 10),
+        max_decimals=3,
+        minus="-",
+        group=True,
+    )
+    need = max(label_width(t, style.font_px) for t in labels) + 10 + 5 + 4
+    return max(40, math.ceil(need / 4.0) * 4)
+
+
+def uplot_right_pad(lo: float, hi: float, style: Style) -> int:
+    """Right padding [CSS px] of a uPlot chart whose x data span ``[lo, hi]``: half its
+    widest x tick label (centred on the last tick) and a margin; at least viser's 24."""
+    labels = axis_labels(
+        lo,
+        hi,
+        pad=0.0,
+        max_ticks=12,
+        mantissas=(1, 2, 2.5, 5, 10),
+        max_decimals=3,
+        minus="-",
+        group=True,
+    )
+    return max(24, math.ceil(max(label_width(t, style.font_px) for t in labels) / 2 + 6))
+
+
+def chart_padding(style: Style, right: int = 24) -> tuple[int, int, int, int]:
+    """uPlot padding (top, right, bottom, left) [CSS px]: room above the plot for half of a
+    tick label at the top of the y axis, and ``right`` for the last x label."""
+    return (math.ceil(style.font_px / 2) + 2, int(right), 0, 0)
+
+
+def chart_axes(style: Style, y_size: int) -> tuple[vu.Axis, vu.Axis]:
+    """uPlot axes of a time chart: x (time) and a y axis ``y_size`` px wide, in the style's
+    font (the normal style keeps uPlot's default font)."""
+    if style.present:
+        font = style.axis_font
+        x = vu.Axis(font=font, size=int(12 + 2.2 * style.font_px))
+        y = vu.Axis(font=font, size=int(y_size))
+        return x, y
+    return vu.Axis(), vu.Axis(size=int(y_size))
+
+
+def data_range(arrays: Sequence[np.ndarray], auto: Sequence[bool]) -> tuple[float, float]:
+    """(min, max) of the finite samples of the series with ``auto`` True (those uPlot's auto
+    range reads); (0, 1) when there are none."""
+    lo, hi = math.inf, -math.inf
+    for a, use in zip(arrays, auto, strict=False):
+        if not use:
+            continue
+        v = np.asarray(a, dtype=float)
+        v = v[np.isfinite(v)]
+        if v.size:
+            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+    return (lo, hi) if lo <= hi else (0.0, 1.0)
+
+
+def series_auto(series: Sequence[vu.Series]) -> tuple[bool, ...]:
+    """Whether each y series (after x) counts in the auto range (``auto=False`` does not)."""
+    return tuple(s.get("auto", True) is not False for s in series[1:])
 
 
 class FigureDict(dict):
@@ -216,7 +453,7 @@ def _points_trace(
     name: str,
     hover: str,
     symbol: str,
-    size: int,
+    size: float,
     color: str,
     outline: float | None = None,
 ) -> dict[str, Any]:
@@ -285,9 +522,110 @@ def _branches(
     return result
 
 
-def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
-    """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded."""
+def _rgba(hex_colour: str, alpha: float) -> str:
+    """CSS ``rgba()`` of a ``#rrggbb`` colour with opacity ``alpha``."""
+    h = hex_colour.lstrip("#")
+    r, g, b = (int(h[i : i + 2], 16) for i in (0, 2, 4))
+    return f"rgba({r},{g},{b},{alpha:g})"
+
+
+def locus_margins(
+    x_range: tuple[float, float], y_range: tuple[float, float], style: Style
+) -> dict[str, int]:
+    """Plot margins [CSS px] of a root-locus figure over these axis ranges: the left one holds
+    the longest y tick label plotly can write (its auto ticks: at most 10 per axis at 1, 2 or
+    5 times a power of ten, U+2212 minus) and the axis title; the right one half the widest
+    x tick label (centred on a tick at the edge); the top one the title and up to three rows
+    of legend; the bottom one the x labels and title."""
+    f = style.font_px
+    ylab = axis_labels(
+        *y_range,
+        pad=0.0,
+        max_ticks=10,
+        mantissas=(1, 2, 5, 10),
+        max_decimals=6,
+        minus="\u2212",
+        group=False,
+    )
+    xlab = axis_labels(
+        *x_range,
+        pad=0.0,
+        max_ticks=10,
+        mantissas=(1, 2, 5, 10),
+        max_decimals=6,
+        minus="\u2212",
+        group=False,
+    )
+    yw = max(label_width(t, f) for t in ylab)
+    xw = max(label_width(t, f) for t in xlab)
+    title = 1.35 * (f + 1)
+    return dict(
+        l=math.ceil(yw + 8 + title + 8),
+        r=math.ceil(max(10.0, xw / 2 + 4)),
+        # the title, then up to three legend rows above the plot
+        t=math.ceil(1.4 * (f + 2) + 10 + 3 * (f + 17)),
+        # the x tick labels and the x axis's title
+        b=math.ceil(f + 10 + 1.4 * (f + 1) + 14),
+    )
+
+
+def restyle_locus(fig: FigureDict, style: Style) -> FigureDict:
+    """``fig`` (a :func:`locus_figure` in the normal style) drawn in ``style``: the same data,
+    other colours, widths, marker sizes, fonts and margins. ``fig`` itself when ``style`` is
+    the normal one."""
+    if not style.present:
+        return fig
+    src, dst = NORMAL.palette.roles, style.palette.roles
+    swap = {src[k]: dst[k] for k in src}
+    swap.update({_rgba(src[k], a): _rgba(dst[k], a) for k in src for a in (0.13, 0.6)})
+    k = style.marker / NORMAL.marker
+    traces = []
+    for tr in fig.get("data", ()):
+        t = dict(tr)
+        if "line" in t:
+            line = dict(t["line"])
+            line["color"] = swap.get(str(line.get("color")), line.get("color"))
+            line["width"] = style.line if line.get("width") == NORMAL.line else style.thin
+            t["line"] = line
+        if "fillcolor" in t:
+            t["fillcolor"] = swap.get(t["fillcolor"], t["fillcolor"])
+        if "marker" in t:
+            m = dict(t["marker"])
+            m["color"] = swap.get(str(m.get("color")), m.get("color"))
+            m["size"] = float(m.get("size", 9)) * k
+            if "line" in m:
+                m["line"] = dict(
+                    m["line"],
+                    color=swap.get(m["line"].get("color"), m["line"].get("color")),
+                    width=float(m["line"].get("width", 1)) - NORMAL.thin + style.thin,
+                )
+            t["marker"] = m
+        traces.append(t)
+    lay = dict(fig.get("layout", {}))
+    f = style.font_px
+    xr, yr = lay["xaxis"]["range"], lay["yaxis"]["range"]
+    lay["margin"] = dict(locus_margins(tuple(xr), tuple(yr), style), autoexpand=False)
+    lay["font"] = dict(size=f)
+    lay["title"] = dict(lay["title"], font=dict(size=f + 2))
+    lay["legend"] = dict(lay["legend"], font=dict(size=f - 2))
+    for ax in ("xaxis", "yaxis"):
+        a = dict(lay[ax])
+        a["tickfont"] = dict(size=f)
+        if "title" in a:
+            a["title"] = dict(a["title"], font=dict(size=f + 1))
+        lay[ax] = a
+    lay["legend"] = dict(lay["legend"], font=dict(size=f - 2))
+    lay["annotations"] = [
+        dict(a, font=dict(size=f - 1, color="#222")) for a in lay.get("annotations", [])
+    ]
+    return FigureDict(data=traces, layout=lay, config=fig.get("config", {}))
+
+
+def locus_figure(analysis: Analysis, spec: Spec | None, style: Style = NORMAL) -> FigureDict:
+    """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded, drawn in
+    ``style`` (its margins hold the tick labels of its ranges: :func:`locus_margins`)."""
     (x0, x1), (y0, y1), hidden = locus_view(analysis, spec)
+    c = style.palette
     traces: list[dict[str, Any]] = []
     if spec is not None:
         poly = spec_region(spec.zeta, spec.sigma, x0, y1)
@@ -299,8 +637,8 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                     x=[*xs, xs[0]],
                     y=[*ys, ys[0]],
                     fill="toself",
-                    fillcolor="rgba(44,160,44,0.13)",
-                    line=dict(color="rgba(44,160,44,0.55)", width=1, dash="dash"),
+                    fillcolor=_rgba(c.spec, 0.13),
+                    line=dict(color=_rgba(c.spec, 0.6), width=style.thin, dash="dash"),
                     mode="lines",
                     name=f"meets specs (ζ ≥ {spec.zeta:.3g}, Re s ≤ {-spec.sigma:.3g})",
                     hoverinfo="skip",
@@ -314,7 +652,7 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                 x=re,
                 y=im,
                 mode="lines",
-                line=dict(color=C_RESPONSE, width=2),
+                line=dict(color=c.response, width=style.line),
                 name="locus branches",
                 legendgroup="branches",
                 showlegend=j == 0,
@@ -324,12 +662,18 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
         )
     ol_p = [complex(p) for p in analysis.locus.open_loop_poles]
     ol_z = [complex(z) for z in analysis.locus.open_loop_zeros]
-    traces.append(_points_trace(ol_p, "open-loop poles", "pole", "x-thin", 12, "black", 2.5))
-    traces.append(_points_trace(ol_z, "zeros", "zero", "circle-open", 11, "black", 2))
+    k = style.marker / NORMAL.marker  # marker scale
+    ow = style.thin + 1.5  # outline width of the open markers
+    traces.append(_points_trace(ol_p, "open-loop poles", "pole", "x-thin", 12 * k, "black", ow))
+    traces.append(_points_trace(ol_z, "zeros", "zero", "circle-open", 11 * k, "black", ow - 0.5))
     desired = _desired_poles(analysis, spec)
-    traces.append(_points_trace(desired, "desired poles", "desired", "diamond-open", 14, C_SPEC, 2))
+    traces.append(
+        _points_trace(desired, "desired poles", "desired", "diamond-open", 14 * k, c.spec, ow - 0.5)
+    )
     cl = [complex(p) for p in analysis.poles]
-    traces.append(_points_trace(cl, "closed-loop poles (now)", "closed-loop", "circle", 9, C_LIMIT))
+    traces.append(
+        _points_trace(cl, "closed-loop poles (now)", "closed-loop", "circle", 9 * k, c.limit)
+    )
     annotations: list[dict[str, Any]] = []
     if hidden:
         far = ", ".join(_fmt_s(p) for p in sorted(hidden, key=lambda p: p.real)[:3])
@@ -344,29 +688,41 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
                 showarrow=False,
                 align="left",
                 text=f"off the plot: {far}",
-                font=dict(size=11, color="#555"),
+                font=dict(size=style.font_px - 1, color="#444"),
                 bgcolor="rgba(255,255,255,0.8)",
             )
         )
+    f = style.font_px
+    margin = locus_margins((x0, x1), (y0, y1), style)
+    axis = dict(zeroline=True, zerolinecolor="#999", tickfont=dict(size=f))
     layout: dict[str, Any] = dict(
-        title=dict(text="Root locus (loop gain × k, k = 1 now)", font=dict(size=14)),
+        # The title at the top of the figure, the legend between it and the plot: a legend in
+        # the bottom margin makes plotly draw the x axis's title over its tick labels.
+        title=dict(
+            text="Root locus (loop gain × k, k = 1 now)",
+            font=dict(size=f + 2),
+            y=1.0,
+            yref="container",
+            yanchor="top",
+            pad=dict(t=6),
+        ),
         # Fixed margins: plotly's auto-margin schedules an extra asynchronous redraw that
-        # races the next figure update (seen as a client error under fast updates).
-        margin=dict(l=55, r=10, t=36, b=100, autoexpand=False),
-        xaxis=dict(
-            title=dict(text="Re s  [1/s]"),
-            range=[x0, x1],
-            zeroline=True,
-            zerolinecolor="#999",
-        ),
-        yaxis=dict(
-            title=dict(text="Im s  [rad/s]"),
-            range=[y0, y1],
-            zeroline=True,
-            zerolinecolor="#999",
-        ),
+        # races the next figure update (seen as a client error under fast updates). They are
+        # sized for this figure's own tick labels instead (locus_margins).
+        margin=dict(margin, autoexpand=False),
+        font=dict(size=f),
+        xaxis=dict(axis, title=dict(text="Re s  [1/s]", font=dict(size=f + 1)), range=[x0, x1]),
+        yaxis=dict(axis, title=dict(text="Im s  [rad/s]", font=dict(size=f + 1)), range=[y0, y1]),
         showlegend=True,
-        legend=dict(orientation="h", y=-0.2, x=0.0, yanchor="top", font=dict(size=10)),
+        legend=dict(
+            orientation="h",
+            x=0.0,
+            xanchor="left",
+            y=1.0,
+            yanchor="bottom",
+            itemsizing="constant",  # rows as tall as the type, not the largest marker
+            font=dict(size=f - 2),
+        ),
         annotations=annotations,
         plot_bgcolor="white",
         paper_bgcolor="white",
@@ -376,49 +732,78 @@ def locus_figure(analysis: Analysis, spec: Spec | None) -> FigureDict:
 
 # -- time responses --------------------------------------------------------------------------
 
-STEP_SERIES: tuple[vu.Series, ...] = (
-    vu.Series(label="t [s]"),
-    # Drawn first, so the response hides it when no saturation is simulated (then it holds a
-    # copy of the response: a NaN-filled series would blank uPlot's auto y range).
-    vu.Series(label="clipped amplifier", stroke=C_SAT, width=2),
-    vu.Series(label="response θ/θ_d", stroke=C_RESPONSE, width=2),
-    vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=C_TARGET, width=1.5, dash=[6, 4]),
-    vu.Series(label="overshoot limit", stroke=C_LIMIT, width=1, dash=[3, 3]),
-    vu.Series(label="+2 %", stroke=C_SPEC, width=1),
-    vu.Series(label="-2 %", stroke=C_SPEC, width=1),
-    # Markers: NaN except at one sample, so they are left out of the auto range (auto=False).
-    vu.Series(
-        label="peak",
-        stroke=C_LIMIT,
-        width=0,
-        auto=False,
-        points=vu.Series_Points(show=True, size=9, fill=C_LIMIT, stroke=C_LIMIT),
-    ),
-    vu.Series(
-        label="settled",
-        stroke=C_SPEC,
-        width=0,
-        auto=False,
-        points=vu.Series_Points(show=True, size=9, fill=C_SPEC, stroke=C_SPEC),
-    ),
-)
-"""uPlot series of the step-response chart, in the order of :func:`step_plot`'s arrays."""
 
-VOLTAGE_SERIES: tuple[vu.Series, ...] = (
-    vu.Series(label="t [s]"),
-    vu.Series(label="clipped e_m [V]", stroke=C_SAT, width=2),
-    vu.Series(label="e_m(t) [V]", stroke=C_RESPONSE, width=2),
-    vu.Series(label="+V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
-    vu.Series(label="-V_max", stroke=C_LIMIT, width=1, dash=[4, 4]),
-)
-"""uPlot series of the motor-voltage chart."""
+def step_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
+    """uPlot series of the step-response chart in ``style``, in the order of
+    :func:`step_plot`'s arrays."""
+    c, w, t = style.palette, style.line, style.thin
+    return (
+        vu.Series(label="t [s]"),
+        # Drawn first, so the response hides it when no saturation is simulated (then it
+        # holds a copy of the response: a NaN-filled series would blank uPlot's auto range).
+        vu.Series(label="clipped amplifier", stroke=c.saturation, width=w),
+        vu.Series(label="response θ/θ_d", stroke=c.response, width=w),
+        vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=c.target, width=t + 0.5, dash=[6, 4]),
+        vu.Series(label="overshoot limit", stroke=c.limit, width=t, dash=[3, 3]),
+        vu.Series(label="+2 %", stroke=c.spec, width=t),
+        vu.Series(label="-2 %", stroke=c.spec, width=t),
+        # Markers: NaN except at one sample, so they are left out of the auto range.
+        vu.Series(
+            label="peak",
+            stroke=c.limit,
+            width=0,
+            auto=False,
+            points=vu.Series_Points(show=True, size=style.marker, fill=c.limit, stroke=c.limit),
+        ),
+        vu.Series(
+            label="settled",
+            stroke=c.spec,
+            width=0,
+            auto=False,
+            points=vu.Series_Points(show=True, size=style.marker, fill=c.spec, stroke=c.spec),
+        ),
+    )
 
-DISTURBANCE_SERIES: tuple[vu.Series, ...] = (
-    vu.Series(label="t [s]"),
-    vu.Series(label="θ [rad] per N m", stroke=C_RESPONSE, width=2),
-    vu.Series(label="steady state", stroke=C_TARGET, width=1, dash=[4, 4]),
-)
-"""uPlot series of the load-disturbance chart."""
+
+def voltage_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
+    """uPlot series of the motor-voltage chart in ``style``."""
+    c, w, t = style.palette, style.line, style.thin
+    return (
+        vu.Series(label="t [s]"),
+        vu.Series(label="clipped e_m [V]", stroke=c.saturation, width=w),
+        vu.Series(label="e_m(t) [V]", stroke=c.response, width=w),
+        vu.Series(label="+V_max", stroke=c.limit, width=t, dash=[4, 4]),
+        vu.Series(label="-V_max", stroke=c.limit, width=t, dash=[4, 4]),
+    )
+
+
+def disturbance_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
+    """uPlot series of the load-disturbance chart in ``style``."""
+    c, w, t = style.palette, style.line, style.thin
+    return (
+        vu.Series(label="t [s]"),
+        vu.Series(label="θ [rad] per N m", stroke=c.response, width=w),
+        vu.Series(label="steady state", stroke=c.target, width=t, dash=[4, 4]),
+    )
+
+
+def pd_terms_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
+    """uPlot series of the PD decomposition chart (Figure 176.8) in ``style``."""
+    c, w = style.palette, style.line
+    return (
+        vu.Series(label="t [s]"),
+        vu.Series(label="proportional term r₁(t) (176.39)", stroke=c.target, width=w, dash=[6, 4]),
+        vu.Series(label="derivative term (176.42)", stroke=c.saturation, width=w),
+        vu.Series(label="total r₂(t) = r₁ + derivative (176.40)", stroke=c.response, width=w),
+    )
+
+
+STEP_SERIES: tuple[vu.Series, ...] = step_series(NORMAL)
+"""uPlot series of the step-response chart (normal style)."""
+VOLTAGE_SERIES: tuple[vu.Series, ...] = voltage_series(NORMAL)
+"""uPlot series of the motor-voltage chart (normal style)."""
+DISTURBANCE_SERIES: tuple[vu.Series, ...] = disturbance_series(NORMAL)
+"""uPlot series of the load-disturbance chart (normal style)."""
 
 
 def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
@@ -528,13 +913,8 @@ def disturbance_plot(analysis: Analysis) -> PlotData:
     return _checked(data)
 
 
-PD_TERMS_SERIES: tuple[vu.Series, ...] = (
-    vu.Series(label="t [s]"),
-    vu.Series(label="proportional term r₁(t) (176.39)", stroke=C_TARGET, width=2, dash=[6, 4]),
-    vu.Series(label="derivative term (176.42)", stroke=C_SAT, width=2),
-    vu.Series(label="total r₂(t) = r₁ + derivative (176.40)", stroke=C_RESPONSE, width=2),
-)
-"""uPlot series of the PD decomposition chart (Figure 176.8)."""
+PD_TERMS_SERIES: tuple[vu.Series, ...] = pd_terms_series(NORMAL)
+"""uPlot series of the PD decomposition chart (Figure 176.8, normal style)."""
 
 
 def pd_terms(K_m: float, T_m: float, Kp: float, Kd: float, t: np.ndarray) -> tuple[np.ndarray, ...]:

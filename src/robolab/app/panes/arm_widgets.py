@@ -26,35 +26,47 @@ from ..widgets import Echo, LogField, empty_plot, input_widget
 if TYPE_CHECKING:
     from ..arm import Robot
 
-__all__ = ["CHART_TITLE", "DESIGN_MOTOR_PANEL", "ArmPanels", "build_arm_panels", "chart_series"]
+__all__ = [
+    "ARM_Y_LABEL",
+    "CHART_TITLE",
+    "DESIGN_MOTOR_PANEL",
+    "ArmPanels",
+    "build_arm_panels",
+    "chart_axes",
+    "chart_series",
+]
 
 CHART_TITLE = "Tracking error e(t)"
 """Title of the arm's tracking-error chart."""
 DESIGN_MOTOR_PANEL = "the Motor panel's motor"
 """First entry of the "Design tab shows" dropdown (the Motor panel as typed)."""
 
-_COLOURS = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#d62728",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
-    "#17becf",
-    "#393b79",
-    "#637939",
-)
+ARM_Y_LABEL = "-88,888"
+"""The longest y tick label the tracking-error chart is sized for: its series change with the
+robot and the controller (radians, metres) and its data arrive 30 times a second from the
+live run, so its y axis is sized once for seven characters ("-0.005" and "-12,500" fit)."""
 
 
-def chart_series(labels: tuple[str, ...]) -> tuple[vu.Series, ...]:
-    """uPlot series of the tracking-error chart: time, then one per error component."""
+def chart_series(
+    labels: tuple[str, ...], style: plots.Style = plots.NORMAL
+) -> tuple[vu.Series, ...]:
+    """uPlot series of the tracking-error chart: time, then one per error component, in the
+    style's joint colours (the second round of colours dashed, so no two series differ by
+    colour alone)."""
+    cols = style.palette.joints
     out = [vu.Series(label="t [s]")]
     for i, lab in enumerate(labels):
-        out.append(vu.Series(label=lab, stroke=_COLOURS[i % len(_COLOURS)], width=1.5))
+        series = vu.Series(label=lab, stroke=cols[i % len(cols)], width=style.line - 0.5)
+        if (i // len(cols)) % 2 == 1:  # the second round of colours: dashed
+            series["dash"] = [6, 3]  # type: ignore[typeddict-item]  # uPlot takes a list
+        out.append(series)
     return tuple(out)
+
+
+def chart_axes(style: plots.Style = plots.NORMAL) -> tuple[vu.Axis, vu.Axis]:
+    """uPlot axes of the tracking-error chart: the y axis holds :data:`ARM_Y_LABEL`."""
+    need = plots.label_width(ARM_Y_LABEL, style.font_px) + 10 + 5 + 4
+    return plots.chart_axes(style, max(40, math.ceil(need / 4.0) * 4))
 
 
 @dataclass
@@ -89,6 +101,38 @@ class ArmPanels:
     """Series labels the chart was built with."""
     handles: list[Any] = field(default_factory=list)
     """Every handle built (removed together)."""
+    style: plots.Style = plots.NORMAL
+    """The chart's style (presentation mode or not)."""
+
+    def __post_init__(self) -> None:
+        self._built = True
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        # The arm pane replaces the chart in place when its series change (a new robot or
+        # controller): the new chart gets this panel's style and y axis here, under the pane's
+        # chart lock, so a rebuilt chart never loses them.
+        if name == "chart" and getattr(self, "_built", False):
+            self._restyle(value)
+
+    def _restyle(self, chart: Any) -> None:
+        labels = tuple(str(s.get("label", "")) for s in chart.series[1:])
+        want_series = chart_series(labels, self.style)
+        want_axes = chart_axes(self.style)
+        if tuple(chart.series) != want_series:
+            chart.series = want_series
+        if chart.axes != want_axes:
+            chart.axes = want_axes
+        want_padding = plots.chart_padding(self.style)
+        if chart.padding != want_padding:
+            chart.padding = want_padding
+
+    def set_style(self, style: plots.Style) -> None:
+        """Draw the chart in ``style`` (sent only when it changes)."""
+        if style == self.style:
+            return
+        self.style = style
+        self._restyle(self.chart)
 
     def remove(self) -> None:
         """Remove every widget of these panels."""
@@ -106,8 +150,12 @@ def build_arm_panels(
     arm_folder: viser.GuiFolderHandle,
     motion_folder: viser.GuiFolderHandle,
     labels: tuple[str, ...],
+    style: plots.Style | None = None,
 ) -> ArmPanels:
-    """Lay out the arm widgets for ``robot`` with the initial ``values``."""
+    """Lay out the arm widgets for ``robot`` with the initial ``values`` (the chart in
+    ``style``; default: presentation mode when ``values["present"]`` is set)."""
+    if style is None:
+        style = plots.style_for(bool(values.get("present")))
     handles: list[Any] = []
     inputs: dict[str, Any] = {}
     fields: dict[str, LogField] = {}
@@ -209,9 +257,11 @@ def build_arm_panels(
         chart = keep(
             gui.add_uplot(
                 empty_plot(chart_series(labels)),
-                chart_series(labels),
+                chart_series(labels, style),
                 title=CHART_TITLE,
                 scales=plots.SCALES,
+                axes=chart_axes(style),
+                padding=plots.chart_padding(style),
                 aspect=1.4,
             )
         )
@@ -267,6 +317,7 @@ def build_arm_panels(
         chart=chart,
         chart_labels=labels,
         handles=handles,
+        style=style,
     )
 
 

@@ -8,6 +8,7 @@ response's two terms" is ticked for a PD design.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 import viser
 
 from .. import plots, wire
+from ..layout import Layout
 from ..model import Frame
 from ..send import set_uplot
 from ..widgets import empty_plot
@@ -27,6 +29,15 @@ __all__ = ["PlotsPane", "PlotsPart", "view"]
 _STEP = dict(constants=(4, 5, 6), markers=(7, 8), shadows={1: 2})
 _VOLTAGE = dict(constants=(3, 4), shadows={1: 2})
 _DISTURBANCE = dict(constants=(2,))
+
+# The charts of this pane: name -> (series builder, wire roles). Their series, axes and
+# right padding follow the style (presentation mode) and the data's tick labels.
+_CHARTS = {
+    "step": plots.step_series,
+    "terms": plots.pd_terms_series,
+    "voltage": plots.voltage_series,
+    "disturbance": plots.disturbance_series,
+}
 
 
 @dataclass(frozen=True)
@@ -47,6 +58,13 @@ class PlotsPart:
     """Whether the PD terms chart is shown (PD design and the box ticked)."""
     show_voltage: bool
     """Whether the voltage and disturbance charts are shown."""
+    present: bool = False
+    """Whether the charts are drawn in presentation mode (:data:`robolab.app.plots.PRESENT`)."""
+    y_sizes: tuple[tuple[str, int], ...] = ()
+    """(chart, width of its y axis [CSS px]) for the charts whose data are in this part: room
+    for their own tick labels (:func:`robolab.app.plots.uplot_y_size`)."""
+    x_pads: tuple[tuple[str, int], ...] = ()
+    """(chart, right padding [CSS px]) that holds its last x tick label."""
 
 
 def _wire(memo: dict[str, tuple[Any, Any]], name: str, data: plots.PlotData | None, **roles):
@@ -62,15 +80,55 @@ def _wire(memo: dict[str, tuple[Any, Any]], name: str, data: plots.PlotData | No
     return out
 
 
+def _sizes(
+    style: plots.Style, charts: Mapping[str, plots.PlotData | None]
+) -> tuple[tuple[tuple[str, int], ...], tuple[tuple[str, int], ...]]:
+    """(y-axis widths, right paddings) of the charts with data, for their own tick labels."""
+    ys, xs = [], []
+    for name, data in charts.items():
+        if data is None:
+            continue
+        arrays = data.data
+        auto = plots.series_auto(_CHARTS[name](style))
+        lo, hi = plots.data_range(arrays[1:], auto)
+        ys.append((name, plots.uplot_y_size(lo, hi, style)))
+        t0, t1 = plots.data_range(arrays[:1], (True,))
+        xs.append((name, plots.uplot_right_pad(t0, t1, style)))
+    return tuple(ys), tuple(xs)
+
+
+def _locus(memo: dict[str, Any], fig: plots.FigureDict | None, style: plots.Style):
+    if fig is None or not style.present:
+        return fig
+    hit = memo.get("locus")
+    if hit is not None and hit[0] is fig and hit[1] == style:
+        return hit[2]
+    out = plots.restyle_locus(fig, style)
+    memo["locus"] = (fig, style, out)
+    return out
+
+
 def view(
     frame: Frame, inputs: Mapping[str, Any], ctx: Context, memo: dict | None = None
 ) -> PlotsPart:
-    """The charts of ``frame`` that are shown, in wire form."""
+    """The charts of ``frame`` that are shown, in wire form, in the style ``inputs`` ask for
+    (``present``), with axes sized for their tick labels."""
     memo = {} if memo is None else memo
     show_terms = bool(inputs.get("pd_terms")) and str(inputs.get("controller")) == "PD"
     show_voltage = bool(inputs.get("voltage_plots"))
+    present = bool(inputs.get("present"))
+    style = plots.style_for(present)
+    y_sizes, x_pads = _sizes(
+        style,
+        {
+            "step": frame.step,
+            "terms": frame.pd_terms if show_terms else None,
+            "voltage": frame.voltage if show_voltage else None,
+            "disturbance": frame.disturbance if show_voltage else None,
+        },
+    )
     return PlotsPart(
-        locus=frame.locus,
+        locus=_locus(memo, frame.locus, style),
         step=_wire(memo, "step", frame.step, **_STEP),
         terms=_wire(memo, "terms", frame.pd_terms) if show_terms else None,
         voltage=_wire(memo, "voltage", frame.voltage, **_VOLTAGE) if show_voltage else None,
@@ -79,6 +137,9 @@ def view(
         ),
         show_terms=show_terms,
         show_voltage=show_voltage,
+        present=present,
+        y_sizes=y_sizes,
+        x_pads=x_pads,
     )
 
 
@@ -90,6 +151,11 @@ class PlotsPane:
     def __init__(self, host: Host, values: dict[str, Any]) -> None:
         gui, p = host.gui, host.panels
         self._memo: dict[str, tuple[Any, Any]] = {}
+        # Why a lock: the view pane sets the charts' heights from its camera callback while
+        # the worker pushes data and styles here.
+        self._lock = threading.Lock()
+        self._style = plots.NORMAL
+        self._axes: dict[str, tuple[Any, Any]] = {}  # chart -> (axes, padding) sent
         self.locus = p.add(
             "locus",
             gui.add_plotly(
@@ -106,7 +172,7 @@ class PlotsPane:
                 plots.STEP_SERIES,
                 title="Step response",
                 scales=plots.SCALES,
-                bands=(viser.uplot.Band(series=(5, 6), fill="rgba(44,160,44,0.12)"),),
+                bands=(viser.uplot.Band(series=(5, 6), fill="rgba(0,160,135,0.12)"),),
                 aspect=1.5,
             ),
         )
@@ -146,18 +212,48 @@ class PlotsPane:
             ),
         )
 
+    def _charts(self) -> dict[str, Any]:
+        return {
+            "step": self.step,
+            "terms": self.terms,
+            "voltage": self.voltage,
+            "disturbance": self.disturbance,
+        }
+
     def view(self, frame: Frame, inputs: Mapping[str, Any], ctx: Context) -> PlotsPart:
         return view(frame, inputs, ctx, self._memo)
 
     def push(self, part: PlotsPart, previous: PlotsPart | None) -> None:
+        with self._lock:
+            self._push(part, previous)
+
+    def _push(self, part: PlotsPart, previous: PlotsPart | None) -> None:
+        charts = self._charts()
+        style = plots.style_for(part.present)
+        if style != self._style:
+            # uPlot's series are fixed when a chart is made: viser sends the new series and
+            # the client makes the chart again with the data it holds (the same place, the
+            # same handle); the charts not shown now get theirs too.
+            self._style = style
+            for name, handle in charts.items():
+                handle.series = _CHARTS[name](style)
+            self._axes.clear()
         if changed(part, previous, "locus"):
             self.locus.figure = part.locus  # type: ignore[assignment]
-        for name, handle in (
-            ("step", self.step),
-            ("terms", self.terms),
-            ("voltage", self.voltage),
-            ("disturbance", self.disturbance),
-        ):
+        sizes, pads = dict(part.y_sizes), dict(part.x_pads)
+        for name, handle in charts.items():
+            if name in sizes:
+                want = (
+                    plots.chart_axes(style, sizes[name]),
+                    plots.chart_padding(style, pads[name]),
+                )
+                have = self._axes.get(name)
+                # Resize for longer labels at once, for shorter ones only past 8 px (a new
+                # axis makes the chart again: no churn while a slider moves).
+                if have is None or _needs(have, want):
+                    handle.axes = want[0]
+                    handle.padding = want[1]
+                    self._axes[name] = want
             if changed(part, previous, name):
                 set_uplot(handle, getattr(part, name))
         if previous is None or part.show_terms != previous.show_terms:
@@ -166,5 +262,27 @@ class PlotsPane:
             self.voltage.visible = part.show_voltage
             self.disturbance.visible = part.show_voltage
 
+    def apply_layout(self, layout: Layout) -> None:
+        """Size the charts for ``layout`` (called by the view pane when the window changes)."""
+        with self._lock:
+            if self.locus.aspect != layout.locus_aspect:
+                self.locus.aspect = layout.locus_aspect
+            for handle in self._charts().values():
+                if handle.height != layout.chart_height:
+                    handle.height = layout.chart_height
+
     def close(self) -> None:
         pass
+
+
+def _needs(have: tuple[Any, Any], want: tuple[Any, Any]) -> bool:
+    """Whether the axes ``want`` must replace ``have`` (see PlotsPane.push)."""
+    (hx, hy), hp = have
+    (wx, wy), wp = want
+    if hx != wx or {k: v for k, v in hy.items() if k != "size"} != {
+        k: v for k, v in wy.items() if k != "size"
+    }:
+        return True
+    grow = wy["size"] > hy["size"] or wp[1] > hp[1]
+    shrink = wy["size"] < hy["size"] - 8 or wp[1] < hp[1] - 8
+    return grow or shrink
