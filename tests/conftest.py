@@ -20,6 +20,14 @@ import pytest
 from hypothesis import settings
 
 settings.register_profile("ci", derandomize=True, print_blob=True)
+
+# robolab serve keeps a class directory in the user's data directory by default: tests (and
+# the studios they start as subprocesses) keep theirs in a temporary one instead.
+if "ROBOLAB_TEST_DATA" not in os.environ:
+    import tempfile
+
+    os.environ["ROBOLAB_TEST_DATA"] = tempfile.mkdtemp(prefix="robolab-test-data-")
+    os.environ["XDG_DATA_HOME"] = os.environ["ROBOLAB_TEST_DATA"]
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 VIEWPORT = {"width": 1440, "height": 900}

@@ -65,7 +65,7 @@ def test_serve_prints_the_url_and_stops_cleanly_on_ctrl_c() -> None:
     proc = serve("--port", "0")
     try:
         lines = read_until(proc, "Press Ctrl-C")
-        (url,) = re.findall(r"http://127\.0\.0\.1:\d+/", "\n".join(lines))
+        (url,) = re.findall(r"Open (http://127\.0\.0\.1:\d+/)", "\n".join(lines))
         with urllib.request.urlopen(url, timeout=30) as r:
             assert r.status == 200
         proc.send_signal(signal.SIGINT)
@@ -85,7 +85,7 @@ def test_busy_port_moves_to_the_next_free_one_and_says_so(busy_port: int) -> Non
         lines = read_until(proc, "Press Ctrl-C")
         text = "\n".join(lines)
         assert f"port {busy_port} is busy; using port" in text
-        (port,) = re.findall(r"http://127\.0\.0\.1:(\d+)/", text)
+        (port,) = re.findall(r"Open http://127\.0\.0\.1:(\d+)/", text)
         assert int(port) != busy_port
     finally:
         proc.send_signal(signal.SIGINT)

@@ -110,7 +110,7 @@ def test_two_workers_share_the_port_and_the_class() -> None:
     try:
         text = "\n".join(read_until(proc, "Press Ctrl-C"))
         assert "Serving with 2 studio processes" in text
-        (port,) = (int(p) for p in re.findall(r"http://127\.0\.0\.1:(\d+)/", text))
+        (port,) = (int(p) for p in re.findall(r"Open http://127\.0\.0\.1:(\d+)/", text))
         pids = workers_of(proc.pid)
         assert len(pids) == 2
         # 16 students: the kernel spreads them; all on one of two workers would be 2^-15.

@@ -18,13 +18,15 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
-from ..errors import RobolabError
-from ..lessons import Lesson, find_lesson, load_lessons
+from ..errors import ParameterError, RobolabError
+from ..lessons import Lesson, find_lesson, load_lessons_report
 from . import guard
+from .classlink import ClassLink
 from .scene import resolve_robot
 
 if TYPE_CHECKING:
     from ..arm import Robot
+    from ..classroom import Design
 from .session import Session
 
 __all__ = ["Studio", "lan_addresses"]
@@ -76,6 +78,9 @@ class Studio:
         robot: str | Path | None = None,
         lesson: str | None = None,
         lessons_dir: Path | None = None,
+        class_dir: Path | str | None = None,
+        max_students: int | None = None,
+        design: Design | None = None,
     ) -> None:
         self.robot: Robot = resolve_robot(robot)
         """Robot shown in every session (loaded once; sessions share its model)."""
@@ -86,13 +91,23 @@ class Studio:
         self.lesson_warning = ""
         """Why the lessons could not be loaded (empty when they were)."""
         try:
-            self.lessons = load_lessons(lessons_dir)
+            self.lessons, problems = load_lessons_report(lessons_dir)
+            if problems:
+                # The good lessons are served; the instructor reads which file is wrong.
+                self.lesson_warning = "lessons not loaded: " + "; ".join(map(str, problems))
         except RobolabError as exc:
             if lesson:
                 raise
             self.lesson_warning = f"lessons not loaded: {exc}"
         if lesson:
             self.lesson = find_lesson(lesson, self.lessons)
+        self.design = design
+        """The shared design every new session starts from (``--open``), or None."""
+        self.classroom = ClassLink(class_dir, max_students=max_students) if class_dir else None
+        """The class directory link (names, Share codes, the dashboard's snapshots, seats);
+        None without a class directory."""
+        if max_students is not None and self.classroom is None:
+            raise ParameterError("--max-students needs a class directory (--class-dir)")
         self.requested_port = port
         """Port asked for."""
         self.sessions: dict[int, Session] = {}
@@ -154,6 +169,11 @@ class Studio:
             tab.closed()
             return
         # -- end guard --
+        link = self.classroom
+        seat = link.new_session() if link is not None else None
+        if link is not None and seat is not None and not link.claim_seat(seat[0]):
+            self._class_full(client, int(link.max_students or 0))
+            return
         try:
             session = Session(
                 client,
@@ -161,6 +181,10 @@ class Studio:
                 name=f"client-{client.client_id}",
                 lessons=self.lessons,
                 lesson=self.lesson,
+                classroom=link,
+                seat=seat,
+                design=self.design,
+                alive=tab.alive,
             )
         except Exception:
             _log.exception("robolab: could not build the studio for client %s", client.client_id)
@@ -176,6 +200,18 @@ class Studio:
         if stale:  # the tab closed while its studio was being built
             session.close()
             tab.closed()  # guard: pushes to this tab warn again from now on
+
+    def _class_full(self, client: viser.ClientHandle, limit: int) -> None:
+        """The friendly page of a tab over ``--max-students``: no studio, a word why."""
+        with contextlib.suppress(Exception):  # the tab may be gone already
+            client.gui.add_markdown(
+                f"## The class is full\n\nThis studio takes {limit} students at a time and "
+                "all seats are taken. Ask your instructor, or reload this page in a minute: "
+                "a seat frees up when someone closes their tab."
+            )
+        with self._lock:
+            self._skipped.add(client.client_id)
+            self._changed.notify_all()
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
@@ -215,6 +251,8 @@ class Studio:
             s.close()
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
+        if self.classroom is not None:
+            self.classroom.close()
 
     def __enter__(self) -> Studio:
         return self

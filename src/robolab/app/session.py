@@ -32,6 +32,7 @@ from ..lessons import SETTABLE, Lesson
 from . import format as fm
 from .arm_plan import arm_defaults, is_arm, remember_robot, robot_by_name
 from .frames import FrameMaker
+from .layout import DEFAULT_VIEWPORT, layout_for
 from .model import DEFAULTS, Frame
 from .panes import Context, Pane
 from .panes.arm import ArmPane
@@ -42,10 +43,11 @@ from .panes.plots import PlotsPane
 from .panes.result import ResultPane
 from .panes.robot import RobotPane
 from .panes.scene3d import Scene3DPane
-from .panes.share import SharePane
+from .panes.share import SharePane, apply_design
 from .panes.simulation import SimulationPane
 from .panes.specs import SpecsPane
 from .panes.status import StatusPane
+from .panes.view import ViewPane
 from .widgets import Echo, Panels
 from .worker import CoalescingWorker
 
@@ -78,7 +80,10 @@ class Session:
     ``robots`` are the names the robot dropdown offers (default: the catalogue, plus
     ``robot`` itself when it is a user URDF); choosing one loads it by catalogue name only.
     ``classroom`` links the session to the class directory (the student's name, Share and
-    Open, the dashboard's snapshot); ``design`` is a shared design to start from.
+    Open, the dashboard's snapshot), under ``seat`` = (session key, student number) when the
+    studio claimed one; ``design`` is a shared design to start from. ``alive`` says whether
+    the tab is still connected: a tab closed while its studio is built stops the build
+    before the robot's meshes (the expensive part).
     """
 
     def __init__(
@@ -92,7 +97,9 @@ class Session:
         lesson: Lesson | None = None,
         robots: tuple[str, ...] | None = None,
         classroom: ClassLink | None = None,
+        seat: tuple[str, int] | None = None,
         design: Design | None = None,
+        alive: Callable[[], bool] | None = None,
     ) -> None:
         self.target = target
         """Where the GUI and scene live (a ``viser.ClientHandle``)."""
@@ -135,13 +142,18 @@ class Session:
                 defaults = arm_defaults(robot)
                 self._values.update({k: v for k, v in defaults.items() if k not in (values or {})})
         self._panes: dict[str, Pane] = {}
+        self._alive = alive or (lambda: True)
+        self._seat = seat
         self._build(robot, lessons, lesson, classroom)
         self.worker = CoalescingWorker(self._job, name=f"robolab-{self.name}")
+        if not self._alive():
+            self.close()
+            return
         """The session's recompute thread."""
         if lesson is not None and "lesson" in self._panes:
             self.pane("lesson").open(lesson)
-        if design is not None and "share" in self._panes:
-            self.pane("share").load(design)
+        if design is not None:
+            apply_design(self, design)
         self.worker.wake()
 
     def _build(
@@ -161,28 +173,37 @@ class Session:
         self.panels.add("lesson_folder", lesson_folder)
         self._add(RobotPane(self, self.robot_names, str(v.get("robot") or "")))
         self._add(SpecsPane(self, v))
+        # Met / not met right under the spec sliders, so the Design panel's height is the
+        # root locus's and the step response's (issue 15: both on screen at 1366x768).
+        with self.panels.add("result_folder", gui.add_folder("Result")):
+            self._add(ResultPane(self))
         self._add(ControllerPane(self, v))
         self._add(MotorPane(self, v))
         self._add(SimulationPane(self, v))
         scene = self._add(Scene3DPane(self))
+        view = self._add(ViewPane(self, v))  # the View folder last; its script on top
+        view.html.order = self.panels.status.order + 0.001
         panel = gui.add_panel()
         with panel.add_tab("Design", viser.Icon.CHART_DOTS):
-            self._add(ResultPane(self))
             self._add(PlotsPane(self, v))
         self.panels.add("design_panel", panel)
+        # Docked for the window a page starts with (robolab shot's); the view pane fits the
+        # panels and the charts to the student's window once the page reports it.
+        first = layout_for(DEFAULT_VIEWPORT, bool(v.get("present")))
         gui.main_panel.dock_left()
-        gui.main_panel.set_width(400)
+        gui.main_panel.set_width(first.left_width)
         panel.dock_right()
-        panel.set_width(520)
+        panel.set_width(first.right_width)
+        self.pane("plots").apply_layout(first)
         self._add(ArmPane(self))
         if lessons:
             self._add(LessonPane(self, lesson_folder, lessons))
         if classroom is not None:
-            key, number = classroom.new_session()
+            key, number = self._seat or classroom.new_session()
             share = self._add(SharePane(self, classroom, key, number))
             # Right under the status line, above the lesson (folders keep their order).
             share.folder.order = (self.panels.status.order + lesson_folder.order) / 2
-        if robot is not None:
+        if robot is not None and self._alive():
             self._set_robot(robot)
         else:
             scene.set_robot(None)

@@ -104,13 +104,19 @@ def _worker_main(opts: WorkerOptions, ready: Any, index: int, parent: int) -> No
         _reuse_port_everywhere()
         from .server import Studio
 
+        extra = dict(opts.extra)
+        design_json = extra.pop("design_json", None)
+        if design_json is not None:
+            from ..classroom import Design
+
+            extra["design"] = Design.from_json(design_json)
         studio = Studio(
             host=opts.host,
             port=opts.port,
             robot=opts.robot,
             lesson=opts.lesson,
             lessons_dir=Path(opts.lessons_dir) if opts.lessons_dir else None,
-            **dict(opts.extra),
+            **extra,
         )
     except Exception as exc:  # reported by the parent, which exits with a message
         ready.put(("error", index, f"{type(exc).__name__}: {exc}"))

@@ -229,6 +229,7 @@ def take_shot(
     lesson: str | None = None,
     step: int = 1,
     solved: bool = False,
+    design: Any = None,
 ) -> ShotResult:
     """Save a PNG of a fresh studio to ``out`` and return what was shown.
 
@@ -236,8 +237,9 @@ def take_shot(
     reuses a launched Playwright browser (tests), else one is started and closed.
     ``lesson`` opens that lesson in the lesson pane at ``step`` (1-based) as a student who
     has done the steps before it sees it (their settings and "Show me" solutions replayed,
-    then the step's own settings); ``solved`` also applies the step's solution. ``values``
-    are applied last. Raises
+    then the step's own settings); ``solved`` also applies the step's solution. ``design``
+    (a :class:`robolab.classroom.Design`) is where the studio starts, before the lesson
+    step; ``values`` are applied last. Raises
     :class:`robolab.errors.RobolabError` for bad values or robots,
     :class:`robolab.tools.browser.BrowserUnavailable` without Chromium, ``TimeoutError``
     (Playwright's) when the page does not become ready, ``RuntimeError`` on an internal
@@ -252,7 +254,7 @@ def take_shot(
     _check_lesson_step(lesson, step, solved)
     if browser is None:
         br.require_chromium()
-    studio = Studio(host="127.0.0.1", port=0, robot=robot, lesson=lesson)
+    studio = Studio(host="127.0.0.1", port=0, robot=robot, lesson=lesson, design=design)
     try:
         with _browser(browser) as b:
             page = br.new_page(b, size, scale=scale)
@@ -458,6 +460,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="give up when the studio is not drawn within this time (default %(default)s)",
     )
     parser.add_argument(
+        "--open",
+        default=None,
+        metavar="CODE|FILE",
+        help="start from a shared design: a share code of the class directory (K7F-29Q, with "
+        "--class-dir) or a design file (.json), as `robolab serve --open`",
+    )
+    parser.add_argument(
+        "--class-dir",
+        default=None,
+        metavar="DIR",
+        help="the class directory a share code is looked up in (default: robolab serve's)",
+    )
+    parser.add_argument(
         "--lesson",
         default=None,
         metavar="ID",
@@ -503,6 +518,7 @@ def run(args: argparse.Namespace) -> int:
             values["controller"] = args.controller
         if getattr(args, "all_steps", False):
             return _run_handout(args, size, values)
+        design = _design(args) if args.open else None
         result = take_shot(
             args.out,
             robot=args.robot,
@@ -513,6 +529,7 @@ def run(args: argparse.Namespace) -> int:
             lesson=args.lesson,
             step=args.step,
             solved=args.solved,
+            design=design,
         )
     except br.BrowserUnavailable as exc:
         print(f"robolab shot: {exc}", file=sys.stderr)
@@ -528,6 +545,15 @@ def run(args: argparse.Namespace) -> int:
     w, h = result.size
     print(f"robolab shot: saved {result.path} ({w}x{h}, ready in {result.readiness.seconds:.1f} s)")
     return 0
+
+
+def _design(args: argparse.Namespace) -> Any:
+    """The design of ``--open`` (a file, or a code of ``--class-dir``)."""
+    from ..app.serve_cmd import open_design
+    from ..classroom.cli import default_class_dir
+
+    class_dir = args.class_dir if args.class_dir is not None else default_class_dir()
+    return open_design(args.open, class_dir)
 
 
 def _run_handout(args: argparse.Namespace, size: tuple[int, int], values: dict[str, str]) -> int:
