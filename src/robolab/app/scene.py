@@ -57,7 +57,7 @@ def resolve_robot(name_or_path: str | Path | None) -> Robot:
     from ..arm import load_robot
 
     name = "single_link" if name_or_path in (None, "") else name_or_path
-    robot = load_robot(name)  # type: ignore[arg-type]
+    robot = load_robot(name)
     if robot.nv < 1:
         raise RobotError(f"robot {robot.name!r} has no joint to move")
     return robot
@@ -106,11 +106,12 @@ class _JointPoser:
     def __init__(self, view: Any, urdf: Any) -> None:
         frames = getattr(view, "_joint_frames", None)
         joints = getattr(view, "_joint_map_values", None)
-        self.ok = bool(frames) and joints is not None and len(frames) == len(joints)
+        self.ok = False
         self._items: list[tuple[Any, np.ndarray, np.ndarray, bool, int | None, float, float]] = []
         self._last: list[float] = []
-        if not self.ok:
+        if not frames or joints is None or len(frames) != len(joints):
             return
+        self.ok = True
         index = {n: i for i, n in enumerate(urdf.actuated_joint_names)}
         for joint, frame in zip(joints, frames, strict=True):
             if joint.type not in ("revolute", "continuous", "prismatic"):
@@ -162,7 +163,11 @@ def camera_for(robot: Robot) -> tuple[tuple[float, float, float], tuple[float, f
     """(camera position, look-at point) [m] framing ``robot`` at its home configuration."""
     centre, size = robot_extent(robot)
     eye = centre + size * np.array([1.1, -1.6, 0.8])
-    return tuple(float(x) for x in eye), tuple(float(x) for x in centre)  # type: ignore[return-value]
+    return _xyz(eye), _xyz(centre)
+
+
+def _xyz(v: np.ndarray) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
 
 
 class RobotView:
@@ -180,6 +185,7 @@ class RobotView:
         """The robot (pinocchio model, URDF, joint mapping by name)."""
         self._target = target
         self._theta = np.array(robot.home, dtype=float)
+        self._angle = math.nan
         with _URDF_LOCK:
             try:
                 self._urdf = ViserUrdf(target, robot.urdf, root_node_name="/robot")
@@ -204,8 +210,9 @@ class RobotView:
 
     def set_angle(self, angle: float) -> None:
         """Set the first joint to home + ``angle`` [rad] (the others stay at home)."""
-        if not math.isfinite(angle):
-            return
+        if not math.isfinite(angle) or angle == self._angle:
+            return  # every frame of a paused single link asks for the same final angle
+        self._angle = angle
         theta = self._theta.copy()
         theta[0] = float(self.robot.home[0]) + angle
         self.set_theta(theta)

@@ -459,7 +459,7 @@ def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # ((4 x + 3 b1) x + 2 b2) x + b3, without a temporary per step)
     b1_3 = 3.0 * b1
     b2_2 = 2.0 * b2
-    for _ in range(3):
+    for k in range(3):
         f = x + b1
         f *= x
         f += b2
@@ -474,7 +474,10 @@ def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         df *= x
         df += b3
         # a Newton step where f' != 0, none (a zero step) elsewhere
-        x = x - np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
+        dx = np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
+        x = x - dx
+        if k == 1 and not np.any(np.abs(dx) > 1e-13 * np.abs(x)):
+            break  # converged everywhere: the third step would change nothing
     ax = np.abs(x)
     f = x + b1
     f *= x

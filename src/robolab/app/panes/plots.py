@@ -8,6 +8,7 @@ response's two terms" is ticked for a PD design.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -80,6 +81,12 @@ def _wire(memo: dict[str, tuple[Any, Any]], name: str, data: plots.PlotData | No
     return out
 
 
+@functools.lru_cache(maxsize=32)
+def _auto(name: str, style: plots.Style) -> tuple[bool, ...]:
+    # The chart's series are fixed per style: which of them set the auto range.
+    return tuple(plots.series_auto(_CHARTS[name](style)))
+
+
 def _sizes(
     style: plots.Style, charts: Mapping[str, plots.PlotData | None]
 ) -> tuple[tuple[tuple[str, int], ...], tuple[tuple[str, int], ...]]:
@@ -89,7 +96,7 @@ def _sizes(
         if data is None:
             continue
         arrays = data.data
-        auto = plots.series_auto(_CHARTS[name](style))
+        auto = _auto(name, style)
         lo, hi = plots.data_range(arrays[1:], auto)
         ys.append((name, plots.uplot_y_size(lo, hi, style)))
         t0, t1 = plots.data_range(arrays[:1], (True,))
@@ -118,15 +125,23 @@ def view(
     show_voltage = bool(inputs.get("voltage_plots"))
     present = bool(inputs.get("present"))
     style = plots.style_for(present)
-    y_sizes, x_pads = _sizes(
-        style,
-        {
-            "step": frame.step,
-            "terms": frame.pd_terms if show_terms else None,
-            "voltage": frame.voltage if show_voltage else None,
-            "disturbance": frame.disturbance if show_voltage else None,
-        },
-    )
+    shown = {
+        "step": frame.step,
+        "terms": frame.pd_terms if show_terms else None,
+        "voltage": frame.voltage if show_voltage else None,
+        "disturbance": frame.disturbance if show_voltage else None,
+    }
+    key = (style, *(id(v) for v in shown.values()))
+    hit = memo.get("sizes")
+    if (
+        hit is not None
+        and hit[0] == key
+        and all(a is b for a, b in zip(hit[2], shown.values(), strict=True))
+    ):
+        y_sizes, x_pads = hit[1]
+    else:
+        y_sizes, x_pads = _sizes(style, shown)
+        memo["sizes"] = (key, (y_sizes, x_pads), tuple(shown.values()))
     return PlotsPart(
         locus=_locus(memo, frame.locus, style),
         step=_wire(memo, "step", frame.step, **_STEP),
@@ -156,6 +171,7 @@ class PlotsPane:
         self._lock = threading.Lock()
         self._style = plots.NORMAL
         self._axes: dict[str, tuple[Any, Any]] = {}  # chart -> (axes, padding) sent
+        self._sized: dict[str, tuple[Any, int, int]] = {}  # chart -> what they were made for
         self.locus = p.add(
             "locus",
             gui.add_plotly(
@@ -238,11 +254,13 @@ class PlotsPane:
             for name, handle in charts.items():
                 handle.series = _CHARTS[name](style)
             self._axes.clear()
+            self._sized.clear()
         if changed(part, previous, "locus"):
             self.locus.figure = part.locus  # type: ignore[assignment]
         sizes, pads = dict(part.y_sizes), dict(part.x_pads)
         for name, handle in charts.items():
-            if name in sizes:
+            if name in sizes and self._sized.get(name) != (style, sizes[name], pads[name]):
+                self._sized[name] = (style, sizes[name], pads[name])
                 want = (
                     plots.chart_axes(style, sizes[name]),
                     plots.chart_padding(style, pads[name]),
