@@ -298,6 +298,30 @@ _READY_JS = """
 }
 """
 
+_CANVAS_INTO_VIEW_JS = """() => {
+  // Scroll the 3D canvas into view when it is off screen; remember every scroll position
+  // changed (the page's and its scrolling containers') for _SCROLL_BACK_JS. True if moved.
+  const c = document.querySelector('canvas');
+  if (!c) return false;
+  const r = c.getBoundingClientRect();
+  if (r.bottom > 0 && r.top < window.innerHeight) return false;
+  const saved = [];
+  for (let el = c.parentElement; el; el = el.parentElement) {
+    if (el.scrollHeight > el.clientHeight) saved.push([el, el.scrollTop, el.scrollLeft]);
+  }
+  window.__robolabScrollBack = {saved, x: window.scrollX, y: window.scrollY};
+  c.scrollIntoView({block: 'center'});
+  return true;
+}"""
+
+_SCROLL_BACK_JS = """() => {
+  const b = window.__robolabScrollBack;
+  if (!b) return;
+  for (const [el, top, left] of b.saved) { el.scrollTop = top; el.scrollLeft = left; }
+  window.scrollTo(b.x, b.y);
+  delete window.__robolabScrollBack;
+}"""
+
 _RENDER_FRAME_JS = """() => {
   const info = (window.__viserTestpoints || {}).rendererInfo;
   return info && info.render ? info.render.frame : -1;
@@ -374,7 +398,12 @@ def wait_until_ready(
     handle = page.wait_for_function(_READY_JS, arg=opts, polling=100, timeout=timeout_s * 1000)
     got = handle.json_value()
     left = max(1.0, timeout_s - (time.monotonic() - t0))
+    # viser renders only a canvas on screen: in the phone column the 3D view is below the
+    # fold, so bring it into view for its frames, then scroll back for the picture.
+    scrolled = page.evaluate(_CANVAS_INTO_VIEW_JS)
     render_frame = wait_rendered(page, 2, timeout_s=left)
+    if scrolled:
+        page.evaluate(_SCROLL_BACK_JS)
     hide_software_toast(page)
     return Readiness(
         state=str(got["state"]),

@@ -27,6 +27,7 @@ import argparse
 import math
 import re
 import sys
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -316,7 +317,9 @@ def _capture(
     session: Any, page: Any, out: Path, size: tuple[int, int], timeout_s: float
 ) -> ShotResult:
     """Wait until the session's newest frame is drawn in ``page``, then save ``out``
-    (the waits of :func:`take_shot`)."""
+    (the waits of :func:`take_shot`): first the page's window size has reached the studio
+    (it lays the page out for it), then the frame, then the drawing."""
+    _wait_layout(session, min(timeout_s, 30.0))
     if not session.wait_settled(timeout_s):
         raise TimeoutError(f"the studio did not compute within {timeout_s:g} s")
     frame = session.last_frame
@@ -337,6 +340,18 @@ def _capture(
         raise RuntimeError("internal error in the studio:\n" + session.internal_errors[-1])
     page.screenshot(path=str(out), animations="disabled", caret="hide")
     return ShotResult(out, size, ready, errors, session.values())
+
+
+def _wait_layout(session: Any, timeout_s: float) -> None:
+    """Until the view pane has the page's window size (and applied its layout), or timeout:
+    a picture at --size 390x844 must show the phone column, not the first layout."""
+    try:
+        view = session.pane("view")
+    except KeyError:
+        return
+    deadline = time.monotonic() + timeout_s
+    while view.viewport is None and time.monotonic() < deadline:
+        time.sleep(0.05)
 
 
 def _lesson_pane(session: Any) -> Any:
