@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite, set-up included (README "Run the tests").
 # Installs robolab with its test extra, Debian's Chromium for the browser tests when it is
-# missing (as root, through apt-get), checks lint and format, then runs pytest.
+# missing (as root, through apt-get), checks lint, format and types, then runs pytest.
 # Extra arguments go to pytest, e.g.  scripts/test.sh -m "not browser"  or  -k locus.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,4 +21,5 @@ fi
 
 python3 -m ruff check src tests
 python3 -m ruff format --check src tests
+python3 -m mypy  # src/, as configured in pyproject.toml
 python3 -m pytest "$@"

@@ -9,6 +9,7 @@ allowed range, so the studio can show it verbatim in the panel.
 from __future__ import annotations
 
 import math
+from typing import SupportsFloat, SupportsIndex
 
 __all__ = [
     "AnalysisError",
@@ -75,9 +76,12 @@ def check_number(
     ``"K_t must be a finite number in (0, 1e+06] N m/A (got nan)"``.
     """
     try:
-        if isinstance(value, bool):
+        # What float() takes (concrete types first: isinstance stops at the first match).
+        if isinstance(value, bool) or not isinstance(
+            value, (float, int, str, bytes, bytearray, memoryview, SupportsFloat, SupportsIndex)
+        ):
             raise TypeError
-        x = float(value)  # type: ignore[arg-type]
+        x = float(value)
     except (TypeError, ValueError):
         raise ParameterError(
             f"{field} must be a finite number in {_interval(low, high, low_open, high_open)}"

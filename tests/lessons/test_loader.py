@@ -339,7 +339,8 @@ def test_authors_guide_lists_exactly_the_check_names():
 
 
 def test_the_studio_serves_the_good_lessons_of_a_folder_with_a_bad_one(tmp_path):
-    """A Studio on a folder with one hostile lesson offers the others (no start-up error)."""
+    """A Studio on a folder with one hostile lesson offers the others (no start-up error) and
+    says which file it left out."""
     from robolab.app import Studio
 
     write(tmp_path, GOOD, "09-demo.md")
@@ -347,6 +348,7 @@ def test_the_studio_serves_the_good_lessons_of_a_folder_with_a_bad_one(tmp_path)
     studio = Studio(host="127.0.0.1", port=0, lessons_dir=tmp_path)
     try:
         assert [lesson.id for lesson in studio.lessons] == ["demo"]
-        assert studio.lesson_warning == ""
+        assert studio.lesson_warning.startswith("lessons not loaded: ")
+        assert "10-bad.md:" in studio.lesson_warning
     finally:
         studio.stop()

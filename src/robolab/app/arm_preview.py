@@ -121,6 +121,7 @@ def _preview_frame(frame: ArmFrame, ref: Any, traj: Trajectory, names: dict[str,
     if traj.p_des is not None:
         pd = traj.p_des[idx]
     else:
+        assert traj.q_des is not None  # a joint reference records q_des, a Cartesian one p_des
         pd = (
             np.array([ee_pose_of(robot, th)[0] for th in traj.q_des[idx]])
             if n

@@ -29,13 +29,16 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from ..errors import RobolabError
 from .arm_plan import ArmPlan, build_reference, ee_pose_of
 from .arm_preview import chart_columns, error_labels, manipulability_along
+
+if TYPE_CHECKING:
+    from ..arm import Robot
 
 __all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
 
@@ -433,7 +436,7 @@ class ArmRunner:
                 with self._cond:
                     self._fresh = False
                 self._pending_warnings += [w for w in chunk.warnings if w not in self._law_warnings]
-                self._record(chunk)
+                self._record(chunk, plan_now.robot)
                 chart_changed = True
                 if chunk.failure is not None:
                     failure = str(chunk.failure)
@@ -483,7 +486,7 @@ class ArmRunner:
         )
         return tick, new_carry
 
-    def _record(self, chunk: Any) -> None:
+    def _record(self, chunk: Any, robot: Robot) -> None:
         n = len(chunk)
         if n == 0:
             return
@@ -503,7 +506,6 @@ class ArmRunner:
             del self._chart_e[:drop]
         first = (-k0) % TRAIL_EVERY
         if first < n:
-            robot = self._plan.robot  # type: ignore[union-attr]
             for i in range(first, n, TRAIL_EVERY):
                 if np.all(np.isfinite(chunk.q[i])):
                     self._trail.append(ee_pose_of(robot, chunk.q[i])[0])

@@ -143,6 +143,8 @@ class ClassLink:
             self._cond.notify()
 
     def _publisher(self) -> None:
+        store = self._store
+        assert store is not None  # the thread is started only with a store, which stays
         period = 1.0 / PUBLISH_HZ
         while True:
             with self._cond:
@@ -159,12 +161,12 @@ class ClassLink:
                 wait = 0.0 if due else period / 4
             for key, (make, progress, urgent) in due.items():
                 try:
-                    self._store.publish(make())  # type: ignore[union-attr]
+                    store.publish(make())
                     if progress is not None and (
                         urgent or now - self._saved.get(key, -PROGRESS_S) >= PROGRESS_S
                     ):
                         self._saved[key] = now
-                        self._store.record_progress(*progress())  # type: ignore[union-attr]
+                        store.record_progress(*progress())
                 except RobolabError as exc:
                     _log.warning("robolab: could not publish a snapshot: %s", exc)
                 except Exception:  # a bug in a snapshot must not stop the class's publisher

@@ -687,7 +687,7 @@ def _cached_plotly_js() -> str:
         if _plotly_js is None:
             from pathlib import Path
 
-            import plotly  # type: ignore[import-untyped]
+            import plotly
 
             path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
             _plotly_js = path.read_text(encoding="utf-8")
@@ -709,6 +709,7 @@ def share_plotly_js(gui: Any) -> bool:
     iface = getattr(gui, "_websock_interface", None)
     if (
         original is None
+        or iface is None
         or getattr(original, "_robolab_guard", False)
         or not isinstance(getattr(gui, "_setup_plotly_js", None), bool)
         or not callable(getattr(iface, "queue_message", None))
@@ -723,7 +724,7 @@ def share_plotly_js(gui: Any) -> bool:
         _warn_once("plotly-js", f"plotly.min.js not readable ({exc})")
         return False
 
-    queue = iface.queue_message  # type: ignore[union-attr]
+    queue = iface.queue_message
 
     def add_plotly(*args: Any, **kwargs: Any) -> Any:
         if not gui._setup_plotly_js:

@@ -17,7 +17,7 @@ import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -168,7 +168,7 @@ def _design(inputs: Mapping[str, Any], motor: Motor, spec: Spec, controller: str
         ratio = check("d_ratio", inputs.get("d_ratio"))
         return design(motor, spec, "PID", extra_pole=ratio * spec.sigma)
     if controller == "P":
-        match = "zeta" if str(inputs.get("p_match")) == P_MATCH[1] else "wn"
+        match: Literal["wn", "zeta"] = "zeta" if str(inputs.get("p_match")) == P_MATCH[1] else "wn"
         return design(motor, spec, "P", p_match=match)
     return design(motor, spec, controller)
 
@@ -263,7 +263,9 @@ def compute_single(inputs: Mapping[str, Any], *, lean: bool = False) -> Frame:
     spec: Spec | None = None
     gains: Gains | None = None
     try:
-        motor = Motor(**{name: parse_number(inputs.get(name)) for name in MOTOR_FIELDS})
+        # Any: the parsed text may still be a string; Motor's own checks reject it by name.
+        constants: dict[str, Any] = {name: parse_number(inputs.get(name)) for name in MOTOR_FIELDS}
+        motor = Motor(**constants)
     except RobolabError as exc:
         fail(exc, "motor")
     try:
@@ -304,26 +306,29 @@ def compute_single(inputs: Mapping[str, Any], *, lean: bool = False) -> Frame:
         errors.setdefault("controller", _numeric_message("controller readouts", exc))
         gains = None
 
-    base = dict(
+    # The frame without analysis. It holds ``errors`` itself (not a copy), so the messages the
+    # stages below add are in it and in every frame replace() derives from it.
+    base = Frame(
         motor=motor,
         spec=spec,
         gains=gains,
+        errors=errors,
         motor_md=motor_md,
         spec_md=spec_md,
         gains_md=gains_md,
         gain_text=gain_text,
     )
     if motor is None or gains is None or (mode == GAIN_MODES[0] and spec is None):
-        return Frame(errors=errors, **base)
+        return base
 
     try:
         a = analyze(motor, gains, full=full)
     except RobolabError as exc:
         errors["result"] = f"analysis failed: {exc}"
-        return Frame(errors=errors, **base)
+        return base
     except _NUMERIC_FAILURES as exc:
         errors["result"] = _numeric_message("analysis", exc)
-        return Frame(errors=errors, **base)
+        return base
 
     warnings = _warnings(motor, gains, a, full)
     saturated: plots.Saturated | None = None
@@ -365,10 +370,10 @@ def compute_single(inputs: Mapping[str, Any], *, lean: bool = False) -> Frame:
             link = (np.asarray(tt, dtype=float), motor.r * s * np.asarray(theta, dtype=float))
     except _NUMERIC_FAILURES as exc:
         errors["result"] = _numeric_message("plots", exc)
-        return Frame(errors=errors, **base)
-    return Frame(
+        return base
+    return replace(
+        base,
         analysis=a,
-        errors=errors,
         result_md=result_md,
         locus=locus,
         step=step_pd,
@@ -378,7 +383,6 @@ def compute_single(inputs: Mapping[str, Any], *, lean: bool = False) -> Frame:
         link_angle=link,
         stable=a.stable,
         setpoint=motor.r * step if math.isfinite(step) else math.nan,
-        **base,
     )
 
 

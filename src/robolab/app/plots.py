@@ -743,8 +743,8 @@ def step_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
         # holds a copy of the response: a NaN-filled series would blank uPlot's auto range).
         vu.Series(label="clipped amplifier", stroke=c.saturation, width=w),
         vu.Series(label="response θ/θ_d", stroke=c.response, width=w),
-        vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=c.target, width=t + 0.5, dash=[6, 4]),
-        vu.Series(label="overshoot limit", stroke=c.limit, width=t, dash=[3, 3]),
+        vu.Series(label="ideal 2nd order (ζ_d, ω_nd)", stroke=c.target, width=t + 0.5, dash=(6, 4)),
+        vu.Series(label="overshoot limit", stroke=c.limit, width=t, dash=(3, 3)),
         vu.Series(label="+2 %", stroke=c.spec, width=t),
         vu.Series(label="-2 %", stroke=c.spec, width=t),
         # Markers: NaN except at one sample, so they are left out of the auto range.
@@ -772,8 +772,8 @@ def voltage_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
         vu.Series(label="t [s]"),
         vu.Series(label="clipped e_m [V]", stroke=c.saturation, width=w),
         vu.Series(label="e_m(t) [V]", stroke=c.response, width=w),
-        vu.Series(label="+V_max", stroke=c.limit, width=t, dash=[4, 4]),
-        vu.Series(label="-V_max", stroke=c.limit, width=t, dash=[4, 4]),
+        vu.Series(label="+V_max", stroke=c.limit, width=t, dash=(4, 4)),
+        vu.Series(label="-V_max", stroke=c.limit, width=t, dash=(4, 4)),
     )
 
 
@@ -783,7 +783,7 @@ def disturbance_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
     return (
         vu.Series(label="t [s]"),
         vu.Series(label="θ [rad] per N m", stroke=c.response, width=w),
-        vu.Series(label="steady state", stroke=c.target, width=t, dash=[4, 4]),
+        vu.Series(label="steady state", stroke=c.target, width=t, dash=(4, 4)),
     )
 
 
@@ -792,7 +792,7 @@ def pd_terms_series(style: Style = NORMAL) -> tuple[vu.Series, ...]:
     c, w = style.palette, style.line
     return (
         vu.Series(label="t [s]"),
-        vu.Series(label="proportional term r₁(t) (176.39)", stroke=c.target, width=w, dash=[6, 4]),
+        vu.Series(label="proportional term r₁(t) (176.39)", stroke=c.target, width=w, dash=(6, 4)),
         vu.Series(label="derivative term (176.42)", stroke=c.saturation, width=w),
         vu.Series(label="total r₂(t) = r₁ + derivative (176.40)", stroke=c.response, width=w),
     )

@@ -7,6 +7,12 @@
   build: every input by name (so the session records and applies inputs without knowing
   which pane owns them), every panel's message line, and the handles tools and tests read.
 - :func:`input_widget` builds a plain input from its row of :mod:`robolab.inputs`.
+
+Type checking: viser 1.1 defines a method between the getter of ``_GuiInputHandle.value``
+and its ``@value.setter``, so mypy does not see the setter and reports the property as
+read-only ("Property "value" defined in "_GuiInputHandle" is read-only" [misc]), although
+assigning ``handle.value`` is viser's documented way to update a widget and works. In
+robolab.app, ``# type: ignore[misc]`` marks such assignments, for this reason and no other.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import math
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, SupportsFloat, SupportsIndex
 
 import numpy as np
 import viser
@@ -115,9 +121,11 @@ class LogField:
         )
 
     def _position(self, text: object) -> float:
+        # On the slider's 0.01 grid: a value the design rewrites on every frame (a designed
+        # gain) moves the slider, and sends a message, only when the position does.
         x = parse_number(text)
         if isinstance(x, float) and math.isfinite(x) and x > 0:
-            return float(min(max(math.log10(x), self.lo), self.hi))
+            return round(float(min(max(math.log10(x), self.lo), self.hi)), 2)
         return self.lo
 
     @property
@@ -128,8 +136,14 @@ class LogField:
     def set(self, text: str) -> None:
         """Show ``text`` in the box and move the slider to it, without echo callbacks."""
         with self._echo.suppressed():
-            self.text.value = text
-            self.slider.value = self._position(text)
+            self.text.value = text  # type: ignore[misc]
+            self.slider.value = self._position(text)  # type: ignore[misc]
+
+    def set_text(self, text: str) -> None:
+        """Show ``text`` in the box only (the slider follows at :meth:`slider_from_text`):
+        a disabled field the design rewrites on every frame needs no slider message."""
+        with self._echo.suppressed():
+            self.text.value = text  # type: ignore[misc]
 
     def text_from_slider(self) -> str:
         """Copy the slider's position into the text box; return the new text."""
@@ -138,7 +152,7 @@ class LogField:
         # (10**400 would overflow), and let a NaN through as "nan" for the panel message.
         text = "nan" if math.isnan(pos) else fmt(10.0 ** min(max(pos, self.lo), self.hi), 4)
         with self._echo.suppressed():
-            self.text.value = text
+            self.text.value = text  # type: ignore[misc]
         return text
 
     def slider_from_text(self) -> str:
@@ -146,7 +160,7 @@ class LogField:
         text = self.text.value
         pos = self._position(text)
         with self._echo.suppressed():
-            self.slider.value = pos
+            self.slider.value = pos  # type: ignore[misc]
         return text
 
     @property
@@ -193,12 +207,15 @@ def input_widget(gui: viser.GuiApi, key: str, value: object, **kw: Any) -> Any:
         return gui.add_dropdown(label, opts, initial_value=init, hint=hint, **kw)
     assert row.low is not None and row.high is not None and row.step is not None, key
     unit = f" [{row.display_unit}]" if row.display_unit else ""
-    try:
-        init = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        init = row.low
-    init = min(max(init, row.low), row.high) if math.isfinite(init) else row.low
-    return gui.add_slider(f"{label}{unit}", row.low, row.high, row.step, init, hint=hint, **kw)
+    number = row.low
+    # What float() takes (concrete types first: isinstance stops at the first match).
+    if isinstance(
+        value, (float, int, str, bytes, bytearray, memoryview, SupportsFloat, SupportsIndex)
+    ):
+        with contextlib.suppress(TypeError, ValueError):
+            number = float(value)
+    number = min(max(number, row.low), row.high) if math.isfinite(number) else row.low
+    return gui.add_slider(f"{label}{unit}", row.low, row.high, row.step, number, hint=hint, **kw)
 
 
 @dataclass

@@ -129,7 +129,8 @@ class _IJLaw(Law):
         self._integral[:] = 0.0
         self._e_prev = None
 
-    def set_reference(self, samples: JointSamples) -> None:
+    def set_reference(self, samples: JointSamples | CartesianSamples) -> None:
+        assert isinstance(samples, JointSamples)  # reference_kind "joint"
         self._qref = list(samples.q)
         self._vref = list(samples.qd)
 
@@ -146,10 +147,12 @@ class _IJLaw(Law):
             prev = self._e_prev
             if prev is None:
                 prev = self._qref[k] - q
-                self._e_prev = np.empty(self._nv)
+                self._e_prev = store = np.empty(self._nv)
+            else:
+                store = prev
             np.subtract(e, prev, out=t1)
             u += self._kd_dt * t1
-            self._e_prev[:] = e
+            store[:] = e
         if self._pid:
             self._integral += e * self._dt
             u += self._ki * self._integral
@@ -169,6 +172,7 @@ class _CTLaw(Law):
         self._B = np.array([d.reflected_friction for d in drives])
         self._has_friction = bool(np.any(self._B != 0.0))
         self._Kp, self._Kd = Kp, Kd
+        self.feedback_inertia: np.ndarray | None
         if mode == "feedforward":
             # PD feedback in torque units: the effective inertia D_ii + N^2 J_m at the start
             # (from the controller's model, whose armature holds N^2 J_m) times the desired
@@ -186,7 +190,8 @@ class _CTLaw(Law):
         self._fb = np.zeros(nv)
         self._conv = robot.has_continuous
 
-    def set_reference(self, samples: JointSamples) -> None:
+    def set_reference(self, samples: JointSamples | CartesianSamples) -> None:
+        assert isinstance(samples, JointSamples)  # reference_kind "joint"
         qd, vd, ad = samples.q, samples.qd, samples.qdd
         if self.mode == "inverse_dynamics":
             # a_cmd = theta_d'' + K_D (theta_d' - v) + K_P (theta_d - q) = ff - [K_P K_D] x
@@ -263,7 +268,8 @@ class _CartesianLaw(Law):
         self.manip: list[float] = []
         self.first_warning: tuple[float, float] | None = None
 
-    def set_reference(self, samples: CartesianSamples) -> None:
+    def set_reference(self, samples: JointSamples | CartesianSamples) -> None:
+        assert isinstance(samples, CartesianSamples)  # reference_kind "cartesian"
         self._p = samples.p
         self._R = samples.R
         self._vd = samples.v

@@ -376,6 +376,16 @@ class Robot:
     """pinocchio index of :attr:`ee_frame` in :attr:`model`."""
     home: np.ndarray
     """Home configuration theta [rad or m]."""
+    _tls: threading.local
+    """Per-thread pinocchio workspaces (:meth:`work_data`)."""
+    _locked: dict[str, float]
+    """Locked URDF joint name -> its fixed value [rad or m]."""
+    _idx_q: np.ndarray
+    """Index in q of each controlled joint's first coordinate (int array, length nv)."""
+    _cont: np.ndarray
+    """Which controlled joints are continuous (bool array, length nv)."""
+    _identity_q: bool
+    """Whether q equals theta (no continuous joint)."""
 
     @classmethod
     def _build(cls, info: RobotInfo) -> Robot:

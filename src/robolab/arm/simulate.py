@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ParameterError, SimulationError, check_number
-from .controllers import Cartesian, ComputedTorque, IndependentJoint, Law, _CTLaw
+from .controllers import Cartesian, ComputedTorque, IndependentJoint, Law, _CartesianLaw, _CTLaw
 from .dynamics import Drive, drives_for
 from .robots import Robot
 from .trajectory import CartesianReference, CartesianSamples, JointReference, JointSamples
@@ -44,8 +44,8 @@ Reference = JointReference | CartesianReference
 
 _MAX_STEPS = 2_000_000
 # numpy >= 2 has clip as a single ufunc (one call instead of minimum + maximum).
-_clip = getattr(getattr(np, "_core", None), "umath", None)
-_clip = getattr(_clip, "clip", None) or np.clip
+_umath = getattr(getattr(np, "_core", None), "umath", None)
+_clip: Callable[..., np.ndarray] = getattr(_umath, "clip", None) or np.clip
 _CHECK_EVERY = 16  # divergence check interval [steps]; NaN persists, so nothing is missed
 
 
@@ -502,7 +502,13 @@ class Simulator:
         self._k = k0 + (steps_taken if msg is None else done)
         q, qd = X[:, :nv], X[:, nv:]
         T = self._applied_torque(U, qd)
-        if is_cart:
+        q_des: np.ndarray | None
+        qd_des: np.ndarray | None
+        p_des: np.ndarray | None
+        R_des: np.ndarray | None
+        manip: np.ndarray | None
+        if isinstance(samples, CartesianSamples):
+            assert isinstance(law, _CartesianLaw)  # a Cartesian reference needs a Cartesian law
             errors = np.array(law.errors[:done], dtype=float).reshape(done, len(law.labels))
             manip = np.array(law.manip[:done], dtype=float)
             q_des = qd_des = None
@@ -616,7 +622,9 @@ class Simulator:
                     out,
                 )
         if manip is not None and manip.size:
-            thr = self._law.warn_threshold  # type: ignore[attr-defined]
+            law = self._law
+            assert isinstance(law, _CartesianLaw)  # only the Cartesian law measures it
+            thr = law.warn_threshold
             low = manip < thr
             if low.any():
                 i = int(np.argmax(low))

@@ -15,12 +15,15 @@ holds the last.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import ParameterError, check_number
+
+if TYPE_CHECKING:
+    from .robots import Robot
 
 __all__ = [
     "CartesianHold",
@@ -557,7 +560,7 @@ class JointToCartesian(CartesianReference):
     gives (curved in Cartesian space), under Cartesian control.
     """
 
-    robot: object
+    robot: Robot
     """The robolab.arm.Robot whose forward kinematics maps the plan."""
     reference: JointReference
     """The joint-space plan."""
@@ -581,14 +584,14 @@ class JointToCartesian(CartesianReference):
         robot = self.robot
         s = self.reference.sample(t)
         n = s.t.size
-        model = robot.model  # type: ignore[attr-defined]
+        model = robot.model
         data = model.createData()
-        fid = robot.ee_frame_id  # type: ignore[attr-defined]
+        fid = robot.ee_frame_id
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         P, R = np.empty((n, 3)), np.empty((n, 3, 3))
         V, A = np.empty((n, 6)), np.empty((n, 6))
         for i in range(n):
-            q = robot.to_pinocchio(s.q[i])  # type: ignore[attr-defined]
+            q = robot.to_pinocchio(s.q[i])
             pin.forwardKinematics(model, data, q, s.qd[i], s.qdd[i])
             M = pin.updateFramePlacement(model, data, fid)
             P[i], R[i] = M.translation, M.rotation

@@ -253,7 +253,7 @@ def _check_inputs(inputs: object) -> Mapping[str, Any]:
         if row.kind == "flag":
             out[name] = checked
         elif row.kind == "choice":
-            out[name] = value.strip()  # type: ignore[union-attr]  # check() accepted a str
+            out[name] = value.strip()  # check() accepted a str
         elif row.text and isinstance(value, str):
             out[name] = value  # verbatim: the text box shows what was typed
         else:

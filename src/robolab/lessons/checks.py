@@ -208,7 +208,9 @@ def _eval(node: ast.AST, ns: Mapping[str, Any]) -> Any:
             left = right
         return True
     if isinstance(node, ast.Call):
-        fn = FUNCTIONS[node.func.id]  # type: ignore[attr-defined]
+        func = node.func
+        assert isinstance(func, ast.Name)  # _validate admits calls of FUNCTIONS by name only
+        fn = FUNCTIONS[func.id]
         args = [_eval(a, ns) for a in node.args]
         kwargs = {str(k.arg): _eval(k.value, ns) for k in node.keywords}
         return fn(*args, **kwargs)

@@ -51,7 +51,7 @@ def run(repeats: int = 5) -> int:
 
     repeats = max(1, int(repeats))
     robot = load_robot("panda")
-    ref = JointSine(robot.home, 0.2, frequency=0.5)
+    ref = JointSine(robot.home, np.full(robot.nv, 0.2), frequency=0.5)
     ctrl = ComputedTorque()
     duration = _STEPS * _DT
     model = pin.Model(robot.model)

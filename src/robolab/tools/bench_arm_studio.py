@@ -41,10 +41,11 @@ class HeadlessClient:
         import viser
         from viser import _messages as vm
         from websockets.sync.client import connect
+        from websockets.typing import Subprotocol
 
         self._ws = connect(
             url.replace("http://", "ws://"),
-            subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+            subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
             max_size=None,
         )
         cam = vm.ViewerCameraMessage(

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import io
 import statistics
 import time
@@ -51,13 +52,13 @@ def main(argv: list[str] | None = None) -> int:
             values = {**DEFAULTS, **inputs_from_preset(i), "preset": preset.key, "controller": ctrl}
             frame = compute(values)
             assert frame.ok, frame.errors
-            ms = _median_ms(lambda v=values: compute(v), args.repeat)
+            ms = _median_ms(functools.partial(compute, values), args.repeat)
             # Baseline: python-control on the same loop (reduced plant), locus + step only.
             g = frame.gains
-            assert g is not None and frame.motor is not None
+            assert g is not None and frame.motor is not None and frame.analysis is not None
             loop = g.tf() * frame.motor.plant().tf()
             closed = control.feedback(loop, 1)
-            t = np.asarray(frame.analysis.t)  # type: ignore[union-attr]
+            t = np.asarray(frame.analysis.t)
 
             def baseline(loop=loop, closed=closed, t=t) -> None:
                 control.root_locus_map(loop)

@@ -214,10 +214,11 @@ class ProtocolClient:
     def __init__(self, url: str, *, open_session: bool = True, timeout: float = 60.0) -> None:
         import viser
         from websockets.sync.client import connect
+        from websockets.typing import Subprotocol
 
         self._ws = connect(
             url.replace("http://", "ws://"),
-            subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+            subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
             max_size=None,
             open_timeout=timeout,
             close_timeout=5,

@@ -828,7 +828,9 @@ def _figures(
         loadavg_start=load0,
         loadavg_end=load1,
         connected=len(ok),
-        first_plot_max_s=max((p.first_plot_s for p in ok), default=None)  # type: ignore[type-var]
+        first_plot_max_s=max(
+            (p.first_plot_s for p in ok if p.first_plot_s is not None), default=None
+        )
         if len(ok) == len(per)
         else None,
         first_plot_median_s=_median([p.first_plot_s for p in ok if p.first_plot_s is not None]),

@@ -93,7 +93,7 @@ class Student:
             self._ws = await asyncio.wait_for(
                 connect(
                     self.url,
-                    subprotocols=[_subprotocol()],  # type: ignore[list-item]
+                    subprotocols=[_subprotocol()],
                     max_size=None,
                     compression=None,
                     ping_interval=None,

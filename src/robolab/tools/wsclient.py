@@ -25,6 +25,7 @@ from typing import Any
 import msgspec
 import numpy as np
 import zstandard
+from websockets.typing import Subprotocol
 
 __all__ = [
     "PLOT_PROPS",
@@ -46,9 +47,9 @@ arrays)."""
 _POSE_MESSAGES = {"SetPositionMessage": "position", "SetOrientationMessage": "wxyz"}
 
 
-def subprotocol() -> str:
+def subprotocol() -> Subprotocol:
     """The websocket subprotocol the installed viser's server accepts (``viser-v1.1.1``)."""
-    return f"viser-v{importlib.metadata.version('viser')}"
+    return Subprotocol(f"viser-v{importlib.metadata.version('viser')}")
 
 
 def ws_url(url: str) -> str:

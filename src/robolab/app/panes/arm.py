@@ -298,10 +298,14 @@ class ArmPane:
     def push(self, part: ArmPart, previous: ArmPart | None) -> None:
         p = self._host.panels
         if "arm" in p.messages:
-            show_message(p.messages["arm"], part.arm_message, previous and previous.arm_message)
+            show_message(
+                p.messages["arm"], part.arm_message, previous.arm_message if previous else None
+            )
         if "target" in p.messages:
             show_message(
-                p.messages["target"], part.target_message, previous and previous.target_message
+                p.messages["target"],
+                part.target_message,
+                previous.target_message if previous else None,
             )
         ap, af = self.widgets, part.frame
         if ap is None or af is None or (af.plan is not None and af.plan.robot is not ap.robot):

@@ -24,7 +24,7 @@ from ..arm_plan import is_gizmo_mode
 from ..widgets import Echo, LogField, empty_plot, input_widget
 
 if TYPE_CHECKING:
-    from ..arm import Robot
+    from ...arm import Robot
 
 __all__ = [
     "ARM_Y_LABEL",

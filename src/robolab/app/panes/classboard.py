@@ -114,12 +114,12 @@ def splane_figure(snaps: Sequence[Snapshot]) -> FigureDict:
     if region is not None:
         poly = spec_region(region[0], region[1], x0, y1)
         if poly:
-            xs, ys = zip(*poly, strict=True)
+            poly_x, poly_y = zip(*poly, strict=True)
             traces.append(
                 dict(
                     type="scatter",
-                    x=[*xs, xs[0]],
-                    y=[*ys, ys[0]],
+                    x=[*poly_x, poly_x[0]],
+                    y=[*poly_y, poly_y[0]],
                     fill="toself",
                     fillcolor="rgba(44,160,44,0.13)",
                     line=dict(color="rgba(44,160,44,0.55)", width=1, dash="dash"),
@@ -202,7 +202,7 @@ class ClassBoard:
             self.choose = gui.add_dropdown("Student", (NO_STUDENT,), initial_value=NO_STUDENT)
             self.show = gui.add_button("Show this design")
             self.table = gui.add_markdown(table_md(()))
-            self.splane = gui.add_plotly(splane_figure(()), aspect=1.0)  # type: ignore[arg-type]
+            self.splane = gui.add_plotly(splane_figure(()), aspect=1.0)
         self.panel.dock_right()
         self.panel.set_width(460)
         self.show.on_click(host.safe(lambda _e: self.on_show()))
@@ -216,13 +216,13 @@ class ClassBoard:
             if prev is None or part.table != prev.table:
                 self.table.content = part.table
             if prev is None or part.figure.to_json() != prev.figure.to_json():
-                self.splane.figure = part.figure  # type: ignore[assignment]
+                self.splane.figure = part.figure
             if prev is None or part.choices != prev.choices:
                 current = self.choose.value
                 options = (NO_STUDENT, *part.choices)
                 self.choose.options = options
                 if current in options:
-                    self.choose.value = current
+                    self.choose.value = current  # type: ignore[misc]
         self._previous = part
 
     def on_show(self) -> None:

@@ -127,7 +127,7 @@ class ControllerPane:
 
     def push(self, part: ControllerPart, previous: ControllerPart | None) -> None:
         p = self._host.panels
-        show_message(self.message, part.message, previous and previous.message)
+        show_message(self.message, part.message, previous.message if previous else None)
         if changed(part, previous, "readout"):
             self.readout.content = part.readout
         # Designed gains go into the disabled manual boxes (and the inputs), so switching to

@@ -48,14 +48,17 @@ def check_state(
 ) -> LessonPart:
     """Evaluate step ``i`` of ``lesson`` on ``frame`` (pure); ``opened`` counts how often a
     step was opened (a reopened step shows its state again)."""
-    if lesson is None or lesson.steps[i].check is None:
+    if lesson is None:
+        return LessonPart(None, False)
+    step = lesson.steps[i]
+    check = step.check
+    if check is None:
         return LessonPart(None, False)
     key = (lesson.id, i, opened)
-    step = lesson.steps[i]
     arm = frame.arm.names if frame.arm is not None else None
     try:
         ns = namespace(inputs, frame.motor, frame.spec, frame.gains, frame.analysis, arm)
-        ok = step.check.passes(ns)  # type: ignore[union-attr]
+        ok = check.passes(ns)
     except (RobolabError, ArithmeticError) as exc:
         # A check over values the studio accepts but the maths cannot reach (a spec beyond
         # the analysis' range): the step is not done, and the student reads why.
@@ -118,7 +121,7 @@ class LessonPane:
             self.step = 0
         if lesson is not None and self.choose.value != lesson.title:
             with self._host.echo.suppressed():
-                self.choose.value = lesson.title
+                self.choose.value = lesson.title  # type: ignore[misc]
         self._show_step(apply=True)
 
     def resume(self, lesson_id: str | None, step: int) -> None:
@@ -129,7 +132,7 @@ class LessonPane:
             self.lesson = lesson
             self.step = 0 if lesson is None else max(0, min(int(step), len(lesson.steps) - 1))
         with self._host.echo.suppressed():
-            self.choose.value = lesson.title if lesson is not None else NO_LESSON
+            self.choose.value = lesson.title if lesson is not None else NO_LESSON  # type: ignore[misc]
         self._show_step(apply=False)
 
     def go(self, index: int) -> None:
@@ -179,6 +182,10 @@ class LessonPane:
                 self._host.apply(dict(step.settings))
             except RobolabError as exc:
                 self.state.content = f"⚠ {html.escape(str(exc))}"
+        else:
+            # A step without settings still needs a frame: its check is evaluated on it,
+            # and the dashboard and the student's saved progress learn the new step.
+            self._host.refresh()
 
     def view(self, frame: Frame, inputs: Mapping[str, Any], ctx: Context) -> LessonPart:
         with self._lock:

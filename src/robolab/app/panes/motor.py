@@ -68,7 +68,7 @@ class MotorPane:
         """The inputs preset ``key`` sets (motor constants and its spec); shows its source."""
         preset = preset_by_name(key)
         with self._host.echo.suppressed():
-            self.preset.value = preset.name
+            self.preset.value = preset.name  # type: ignore[misc]
         self.note.content = f"<small>{fm.esc(preset.source)}</small>"
         return {"preset": preset.key, **inputs_from_preset(preset.key)}
 
@@ -80,7 +80,7 @@ class MotorPane:
         return view(frame, inputs, ctx)
 
     def push(self, part: MotorPart, previous: MotorPart | None) -> None:
-        show_message(self.message, part.message, previous and previous.message)
+        show_message(self.message, part.message, previous.message if previous else None)
         if changed(part, previous, "readout"):
             self.readout.content = part.readout
 

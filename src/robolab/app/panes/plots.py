@@ -175,7 +175,7 @@ class PlotsPane:
         self.locus = p.add(
             "locus",
             gui.add_plotly(
-                plots.FigureDict(  # type: ignore[arg-type]
+                plots.FigureDict(
                     data=[], layout={"margin": {"autoexpand": False}, "showlegend": False}
                 ),
                 aspect=0.78,
@@ -256,7 +256,7 @@ class PlotsPane:
             self._axes.clear()
             self._sized.clear()
         if changed(part, previous, "locus"):
-            self.locus.figure = part.locus  # type: ignore[assignment]
+            self.locus.figure = part.locus
         sizes, pads = dict(part.y_sizes), dict(part.x_pads)
         for name, handle in charts.items():
             if name in sizes and self._sized.get(name) != (style, sizes[name], pads[name]):

@@ -48,7 +48,7 @@ class ResultPane:
         return view(frame, inputs, ctx)
 
     def push(self, part: ResultPart, previous: ResultPart | None) -> None:
-        show_message(self.message, part.message, previous and previous.message)
+        show_message(self.message, part.message, previous.message if previous else None)
         if changed(part, previous, "table"):
             self.table.content = part.table
 

@@ -147,8 +147,9 @@ class Scene3DPane:
             self.anim_note.content = part.note
         if part.arm:
             return
-        if changed(part, previous, "track") and self.player is not None:
-            t, angle = part.track  # type: ignore[misc]
+        track = part.track
+        if track is not None and changed(part, previous, "track") and self.player is not None:
+            t, angle = track
             self.player.set_track(t, angle)
         if self.robot is not None and math.isfinite(part.setpoint):
             self.robot.show_setpoint(part.setpoint)

@@ -47,7 +47,7 @@ class SimulationPane:
         return view(frame, inputs, ctx)
 
     def push(self, part: SimulationPart, previous: SimulationPart | None) -> None:
-        show_message(self.message, part.message, previous and previous.message)
+        show_message(self.message, part.message, previous.message if previous else None)
 
     def close(self) -> None:
         pass

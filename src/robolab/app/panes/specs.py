@@ -46,7 +46,7 @@ class SpecsPane:
         return view(frame, inputs, ctx)
 
     def push(self, part: SpecsPart, previous: SpecsPart | None) -> None:
-        show_message(self.message, part.message, previous and previous.message)
+        show_message(self.message, part.message, previous.message if previous else None)
         if changed(part, previous, "readout"):
             self.readout.content = part.readout
 
