@@ -57,7 +57,8 @@ def test_default_frame_plans_the_demo_move_and_previews_it(p2r: Any) -> None:
     assert f.labels == ("shoulder [mrad]", "elbow [mrad]")
     assert f.plot is not None and len(f.plot) == 3 and f.plot[0].size > 100
     assert f.plot[0][-1] == pytest.approx(3.0)  # 2 s move + 1 s hold
-    assert "D_ii(θ) + N² J_m" in f.inertia_md and "Independent joint PD" in f.controller_md
+    assert "<msub><mi>D</mi><mrow><mi>i</mi><mi>i</mi></mrow></msub>" in f.inertia_md  # D_ii(θ)
+    assert "Independent joint PD" in f.controller_md
     assert f.desired_path is not None and f.desired_path.shape == (60, 3)
 
 

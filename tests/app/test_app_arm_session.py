@@ -56,7 +56,7 @@ def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> No
     assert len(got) == 3 and np.array_equal(got[0], f.arm.plot[0])
     assert np.array_equal(got[1], f.arm.plot[1])
     assert "Independent joint PD" in ap.controller_readout.content
-    assert "D_ii(θ) + N² J_m" in ap.inertia_readout.content
+    assert "<msub><mi>D</mi><mrow><mi>i</mi><mi>i</mi></mrow></msub>" in ap.inertia_readout.content
     assert "largest tracking error" in ap.result.content
     assert 'data-state="ready"' in p.status.content and 'data-robot="1"' in p.status.content
     assert not any(m.visible for m in p.messages.values())

@@ -52,7 +52,8 @@ def test_first_frame_fills_plots_readouts_and_status(session: Session) -> None:
     assert session.wait_settled(60)
     assert p.voltage.visible and p.disturbance.visible
     assert p.voltage.data[0].size > 50 and p.disturbance.data[0].size > 50
-    assert "T_m" in p.motor_readout.content and "ζ_d" in p.spec_readout.content
+    assert "<msub><mi>T</mi><mi>m</mi></msub>" in p.motor_readout.content  # T_m as MathML
+    assert "<msub><mi>&#x003B6;</mi><mi>d</mi></msub>" in p.spec_readout.content  # ζ_d
     assert "overshoot" in p.result.content
     assert 'data-state="ready"' in p.status.content and 'data-robot="1"' in p.status.content
     assert not any(m.visible for m in p.messages.values())

@@ -50,6 +50,27 @@ STATUS_ID = "robolab-status"
 is drawn). Screenshot tools and browser tests wait on it."""
 
 
+@functools.cache
+def tex(source: str) -> str:
+    """Inline MathML of the LaTeX ``source`` (the lesson pane's typesetting,
+    :func:`robolab.lessons.mathml.tex_to_mathml`); the readouts' formulas are fixed strings,
+    so each is converted once."""
+    from ..lessons.mathml import tex_to_mathml
+
+    return tex_to_mathml(source)
+
+
+# The readouts' formulas (fixed: LaTeX cannot sit inside an f-string's braces in 3.11).
+_ZETA_D = r"\zeta_d"
+_OMEGA_ND = r"\omega_{nd}"
+_SIGMA = r"\zeta_d \omega_{nd} = 4 / t_s"
+_OMEGA_D = r"\omega_d"
+_ZETA = r"\zeta"
+_KP_CT = r"K_P = \omega_{nd}^2"
+_KD_CT = r"K_D = 2 \zeta_d \omega_{nd}"
+_DII = r"D_{ii}(\theta) + N^2 J_m"
+
+
 def esc(text: str) -> str:
     """``text`` safe inside Markdown that renders raw HTML."""
     return html.escape(text, quote=False)
@@ -84,9 +105,9 @@ def motor_md(m: Motor) -> str:
     lines = [
         "| | |",
         "|---|---|",
-        f"| J = J_m + r² J_l (176.1) | {m.J:.5g} kg m² |",
-        f"| T_m = J R/(R B + K_t K_b) (176.5) | {m.T_m:.5g} s |",
-        f"| K_m = K_t/(R B + K_t K_b) (176.6) | {m.K_m:.5g} rad/(V s) |",
+        f"| {tex('J = J_m + r^2 J_l')} (176.1) | {m.J:.5g} kg m² |",
+        f"| {tex(r'T_m = J R / (R B + K_t K_b)')} (176.5) | {m.T_m:.5g} s |",
+        f"| {tex(r'K_m = K_t / (R B + K_t K_b)')} (176.6) | {m.K_m:.5g} rad/(V s) |",
         f"| mechanical pole | {pole(m.mechanical_pole)} 1/s |",
         f"| electrical pole | {pole(m.electrical_pole)} 1/s |",
         f"| dominant-pole ratio | {'∞' if math.isinf(ratio) else f'{ratio:.4g}'} |",
@@ -95,8 +116,8 @@ def motor_md(m: Motor) -> str:
     if not m.reduced_model_valid:
         md += (
             f"\n\n⚠ **3x rule fails**: the electrical pole is only {ratio:.3g}x as far left as "
-            "the mechanical one, so the reduced model K_m/(s(T_m s+1)) misleads; tick "
-            "*full model (with L)*."
+            f"the mechanical one, so the reduced model {tex(r'K_m / (s (T_m s + 1))')} "
+            "misleads; tick *full model (with L)*."
         )
     return md
 
@@ -108,10 +129,10 @@ def spec_md(s: Spec) -> str:
         [
             "| | |",
             "|---|---|",
-            f"| ζ_d (176.15, corrected) | {s.zeta:.5g} |",
-            f"| ω_nd (176.16, corrected) | {s.wn:.5g} rad/s |",
-            f"| ζ_d ω_nd = 4/t_s (176.14) | {s.sigma:.5g} 1/s |",
-            f"| ω_d (176.41) | {s.wd:.5g} rad/s |",
+            f"| {tex(_ZETA_D)} (176.15, corrected) | {s.zeta:.5g} |",
+            f"| {tex(_OMEGA_ND)} (176.16, corrected) | {s.wn:.5g} rad/s |",
+            f"| {tex(_SIGMA)} (176.14) | {s.sigma:.5g} 1/s |",
+            f"| {tex(_OMEGA_D)} (176.41) | {s.wd:.5g} rad/s |",
             f"| target's true 2 % settling | {s.true_settling_time:.4g} s |",
         ]
     )
@@ -120,18 +141,18 @@ def spec_md(s: Spec) -> str:
 @functools.lru_cache(maxsize=256)
 def gains_md(g: Gains, designed: bool) -> str:
     """Controller readouts: gains, zeros of K(s), the PID's extra pole, zeta reached."""
-    rows = ["| | |", "|---|---|", f"| K_p | {g.Kp:.6g} V/rad |"]
+    rows = ["| | |", "|---|---|", f"| {tex('K_p')} | {g.Kp:.6g} V/rad |"]
     if g.controller in ("PD", "PID"):
-        rows.append(f"| K_D | {g.Kd:.6g} V s/rad |")
+        rows.append(f"| {tex('K_D')} | {g.Kd:.6g} V s/rad |")
     if g.controller == "PID":
-        rows.append(f"| K_I | {g.Ki:.6g} V/(rad s) |")
+        rows.append(f"| {tex('K_I')} | {g.Ki:.6g} V/(rad s) |")
     zs = g.zeros
     if zs:
-        rows.append(f"| zeros of K(s) | {', '.join(pole(z) for z in zs)} |")
+        rows.append(f"| zeros of {tex('K(s)')} | {', '.join(pole(z) for z in zs)} |")
     if g.extra_pole is not None:
         rows.append(f"| extra pole d | {g.extra_pole:.5g} 1/s |")
     if g.zeta_reached is not None:
-        rows.append(f"| ζ reached (176.23) | {g.zeta_reached:.4g} |")
+        rows.append(f"| {tex(_ZETA)} reached (176.23) | {g.zeta_reached:.4g} |")
     head = "Gains by pole placement:" if designed else "Gains set by hand:"
     return head + "\n\n" + "\n".join(rows)
 
@@ -261,8 +282,8 @@ def controller_md(kind: str, robot: Robot, law: Any, info: dict[str, Any], spec:
         "",
         "| | |",
         "|---|---|",
-        f"| K_P = ω_nd² | {kp:.5g} 1/s² |",
-        f"| K_D = 2 ζ_d ω_nd | {kd:.5g} 1/s |",
+        f"| {tex(_KP_CT)} | {kp:.5g} 1/s² |",
+        f"| {tex(_KD_CT)} | {kd:.5g} 1/s |",
         f"| model error: payload / all links | {info['payload_error']:+.3g} % / "
         f"{info['inertia_error']:+.3g} % |",
     ]
@@ -280,7 +301,7 @@ def inertia_table_md(
     """Effective joint inertia D_ii(theta) + N^2 J_m at home and target, its range over the
     configurations and the rotor's share (176.1 at each joint)."""
     rows = [
-        "Effective joint inertia D_ii(θ) + N² J_m (176.1 at the joint) [kg m²]:",
+        f"Effective joint inertia {tex(_DII)} (176.1 at the joint) [kg m²]:",
         "",
         "| joint | home | target | range over θ | max/min | rotor N² J_m |",
         "|---|---|---|---|---|---|",
