@@ -314,3 +314,16 @@ def test_apply_sets_anti_windup(session: Session) -> None:
     session.apply({"saturation": True, "anti_windup": True})
     assert session.wait_settled(60)
     assert session.values()["anti_windup"] is True
+
+
+def test_a_stale_frame_does_not_overwrite_a_gain_typed_since(session: Session) -> None:
+    """A designed-gains frame pushed after the student typed K_p keeps the typed K_p."""
+    ctrl = session.pane("controller")
+    stale = session._parts["controller"]  # the settled frame's part: designed gains
+    assert stale.gain_text and not stale.manual
+    session.apply({"gain_mode": "manual", "Kp": "2.5"})
+    ctrl.push(stale, None)  # as if the frame read before apply() were pushed only now
+    assert session.values()["Kp"] == "2.5"
+    assert session.panels.fields["Kp"].value == "2.5"
+    assert session.wait_settled(60)
+    assert session.last_frame is not None and session.last_frame.gains.Kp == 2.5

@@ -233,3 +233,22 @@ def test_denormal_derivative_gain_has_no_finite_zero():
     """A denormal K_D puts the PD zero at infinity instead of crashing np.roots."""
     assert Gains(1.0, 2e-309).zeros == ()
     assert Gains(0.0).zeros == ()
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    kd=st.floats(1e-6, 1e6) | st.just(0.0),
+    kp=st.floats(1e-6, 1e6) | st.just(0.0),
+    ki=st.floats(1e-6, 1e6) | st.just(0.0),
+    controller=st.sampled_from(["PD", "PID"]),
+)
+def test_zeros_match_python_control(kd: float, kp: float, ki: float, controller: str) -> None:
+    """Gains.zeros (closed forms) equal python-control's zeros of K(s) on random gains."""
+    assume(kd > 0.0 or kp > 0.0)
+    g = Gains(controller=controller, Kp=kp, Kd=kd, Ki=ki if controller == "PID" else 0.0)
+    want = control.tf(g.num, g.den).zeros()
+    want = want[np.isfinite(want)]
+    if len(want) == 0:
+        assert g.zeros == ()
+        return
+    assert_same_roots(g.zeros, want, 1e-9)

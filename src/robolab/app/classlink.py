@@ -34,8 +34,9 @@ __all__ = ["NO_CLASS", "PUBLISH_HZ", "ClassLink"]
 
 _log = logging.getLogger("robolab.app")
 
-PUBLISH_HZ = 4.0
-"""Snapshots written per session and second at most (the dashboard reads twice a second)."""
+PUBLISH_HZ = 2.0
+"""Snapshots written per session and second at most (the dashboard reads twice a second;
+each tick writes all of a process's changed sessions in one transaction)."""
 PROGRESS_S = 3.0
 """Seconds between two saves of a named student's design and lesson step (a lesson step
 opened or passed is saved at the next publish)."""
@@ -59,7 +60,6 @@ class ClassLink:
         self._pending: dict[str, tuple[Callable[[], Snapshot], Any, bool]] = {}
         self._saved: dict[str, float] = {}
         self._progress: dict[str, Any] = {}  # the newest progress callable per session
-        self._last: dict[str, float] = {}
         self._closed = False
         self._thread: threading.Thread | None = None
         if self._store is not None:
@@ -101,7 +101,6 @@ class ClassLink:
         """Session ``key`` ended (its tab closed): drop its pending snapshot, free its seat."""
         with self._cond:
             self._pending.pop(key, None)
-            self._last.pop(key, None)
             self._saved.pop(key, None)
             progress = self._progress.pop(key, None)
         if progress is not None and self._store is not None:
@@ -146,31 +145,48 @@ class ClassLink:
         store = self._store
         assert store is not None  # the thread is started only with a store, which stays
         period = 1.0 / PUBLISH_HZ
+        last_tick = -period
         while True:
             with self._cond:
                 self._cond.wait_for(lambda: self._closed or bool(self._pending))
                 if self._closed:
                     return
                 now = time.monotonic()
-                due = {
-                    k: s for k, s in self._pending.items() if now - self._last.get(k, 0.0) >= period
-                }
-                for k in due:
-                    del self._pending[k]
-                    self._last[k] = now
-                wait = 0.0 if due else period / 4
-            for key, (make, progress, urgent) in due.items():
+                # A tick writes every session that changed since the last one, so each
+                # session is written at most PUBLISH_HZ times a second; an urgent one (a
+                # lesson step opened or passed) does not wait for the tick.
+                if now - last_tick >= period:
+                    due, self._pending = self._pending, {}
+                    last_tick = now
+                else:
+                    due = {k: v for k, v in self._pending.items() if v[2]}
+                    for k in due:
+                        del self._pending[k]
+                wait = 0.0 if due else max(0.0, last_tick + period - now)
+            # Every due snapshot of this process in one transaction (one commit, not one per
+            # student: sqlite's commit was 5 % of a worker's CPU with 30 students, issue 11).
+            snapshots = []
+            for make, _progress, _urgent in due.values():
                 try:
-                    store.publish(make())
-                    if progress is not None and (
-                        urgent or now - self._saved.get(key, -PROGRESS_S) >= PROGRESS_S
-                    ):
-                        self._saved[key] = now
-                        store.record_progress(*progress())
-                except RobolabError as exc:
-                    _log.warning("robolab: could not publish a snapshot: %s", exc)
+                    snapshots.append(make())
                 except Exception:  # a bug in a snapshot must not stop the class's publisher
                     _log.exception("robolab: building a snapshot failed")
+            try:
+                store.publish_many(snapshots)
+            except RobolabError as exc:
+                _log.warning("robolab: could not publish the snapshots: %s", exc)
+            for key, (_make, progress, urgent) in due.items():
+                if progress is None or not (
+                    urgent or now - self._saved.get(key, -PROGRESS_S) >= PROGRESS_S
+                ):
+                    continue
+                try:
+                    self._saved[key] = now
+                    store.record_progress(*progress())
+                except RobolabError as exc:
+                    _log.warning("robolab: could not save a student's progress: %s", exc)
+                except Exception:
+                    _log.exception("robolab: building a student's progress failed")
             if wait:
                 time.sleep(wait)
 

@@ -247,11 +247,27 @@ def _value_problem(current: Any, value: Any, options: Any) -> str | None:
     return f"the widget takes no value from the browser (got {_short(value)})"
 
 
+def _no_echo_to_others(handle: Any) -> None:
+    """Drop viser's "sync the other clients" step of a tab's own widget.
+
+    viser gives every input a ``sync_cb`` that queues the new value for all *other*
+    clients of the widget's scope. A widget built on ``client.gui`` has no other client:
+    the message goes into the tab's own buffer marked "not for this tab" and is skipped on
+    the way out, after costing a buffer push and an event-loop wake-up for every slider
+    event (5 % of a worker's CPU with 30 students dragging, issue 11). Checked against
+    viser 1.1.1: ``sync_cb`` is only read by ``_handle_gui_updates``.
+    """
+    impl = getattr(handle, "_impl", None)
+    if impl is not None and getattr(impl, "sync_cb", None) is not None:
+        impl.sync_cb = None
+
+
 def _update_gate(
     gui_api: Any,
     original: Callable[..., Any],
     drops: Callable[[int], Any],
     count_bad_uuid: bool,
+    tab_scope: bool = False,
 ) -> Callable[..., Any]:
     """What stands in for a GuiApi's ``_handle_gui_updates`` registration: checks the
     update, then awaits viser's handler. A coroutine function, as viser's dispatcher tests
@@ -271,6 +287,8 @@ def _update_gate(
         if problem is not None:
             drops(client_id).drop(problem)
             return
+        if tab_scope:
+            _no_echo_to_others(handle)
         await original(client_id, message)
 
     gate._robolab_gate = True  # type: ignore[attr-defined]
@@ -278,10 +296,15 @@ def _update_gate(
 
 
 def _gate_gui_updates(
-    handler_owner: Any, drops: Callable[[int], Any], *, count_bad_uuid: bool = True
+    handler_owner: Any,
+    drops: Callable[[int], Any],
+    *,
+    count_bad_uuid: bool = True,
+    tab_scope: bool = False,
 ) -> bool:
     """Replace the GuiUpdateMessage registrations of ``handler_owner`` (a viser websocket
-    connection or server) by gates; False when viser's internals differ."""
+    connection or server) by gates; False when viser's internals differ. ``tab_scope``:
+    the owner is one tab's connection, whose handlers are that tab's ``client.gui``."""
     from viser import _messages
 
     handlers = getattr(handler_owner, "_incoming_handlers", None)
@@ -304,7 +327,7 @@ def _gate_gui_updates(
             return False
         # In place: viser's dispatcher reads this list on every message. viser never
         # unregisters a GuiApi's update handler (checked in 1.1.1), so the swap is safe.
-        callbacks[i] = _update_gate(api, cb, drops, count_bad_uuid)
+        callbacks[i] = _update_gate(api, cb, drops, count_bad_uuid, tab_scope)
         found = True
     if not found:
         _warn_once("gui-updates", "no GUI update handler of viser's to guard")
@@ -561,7 +584,7 @@ def _guard_connection(connection: Any, name: str) -> ClientGuard:
             return g
         g = _guards[connection] = ClientGuard(connection, name)
     # drops(client_id): a connection only dispatches its own client's messages.
-    _gate_gui_updates(connection, lambda _cid: g.drops)
+    _gate_gui_updates(connection, lambda _cid: g.drops, tab_scope=True)
     _catch_all(connection, lambda _cid: g.drops)
     _hold_when_done(connection, g)
     return g

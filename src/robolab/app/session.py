@@ -273,11 +273,17 @@ class Session:
         with self._lock:
             self._bump()
 
-    def set_quiet(self, key: str, value: Any) -> None:
+    def set_quiet(self, key: str, value: Any, *, expect: Any = ...) -> bool:
         """Record ``value`` for ``key`` without a recomputation (what the studio wrote back
-        into a widget itself: designed gains, the gizmo's start pose)."""
+        into a widget itself: designed gains, the gizmo's start pose). With ``expect``, only
+        while ``key`` still holds ``expect`` (a frame writing back what it computed must not
+        overwrite what the student typed since its inputs were read). Whether it was
+        recorded."""
         with self._lock:
+            if expect is not ... and self._values.get(key) != expect:
+                return False
             self._values[key] = value
+            return True
 
     def values(self) -> dict[str, Any]:
         """A copy of the newest recorded inputs."""

@@ -7,11 +7,18 @@ they hold) and everything else as zstd-compressed msgpack. So a chart is sent as
   pixel), on a subset of the samples chosen where the curves bend (:func:`keep_indices`:
   sample density grows with the square root of the curvature, which spreads the error of
   straight-line interpolation evenly; a few hundred samples become ~150);
-- constant lines (limits, bands) and marker series (one sample, the rest gaps) as plain
-  lists, with ``None`` for a gap: msgpack + zstd shrink them to a few bytes. uPlot skips
-  ``null`` samples (gaps) and leaves them out of its auto range, as it did NaN markers;
-- a series that only repeats another one (the clipped-amplifier curve when no saturation is
-  simulated; it is drawn under the response) as all gaps.
+- constant lines (limits, bands) as plain lists of floats: msgpack + zstd shrink them to a
+  few bytes;
+- marker series (one sample, the rest gaps) as lists of floats with NaN for the gaps
+  (markers are left out of the auto range, ``auto=False``, so NaN is safe; uPlot draws no
+  point for it), which zstd shrinks to a few bytes too.
+
+Why not ``None`` for the gaps: viser's serializer walks a list item by item, and ``None``
+takes its slowest path (~0.8 us an item against 0.1 us for a float): a gap series cost
+130 us per frame, and the step chart's three cost 8 % of a studio process's CPU with 30
+students dragging (issue 11, py-spy ``--gil``). An all-NaN series in the auto range blanks
+the chart, so a series that only repeats another (the clipped-amplifier curve when no
+saturation is simulated) is sent as that curve (float32, drawn under it).
 
 Pure numpy; :mod:`robolab.app.send` puts the result on the wire.
 """
@@ -29,7 +36,7 @@ CHART_BUDGET = 160
 """Samples per chart on the wire (the charts are ~500 px wide)."""
 
 WireSeries = Any
-"""One series on the wire: a float32 array, or a list of floats and None."""
+"""One series on the wire: a float32 array, or a list of floats."""
 
 
 def keep_indices(
@@ -89,9 +96,9 @@ def chart(
     """Wire form of a uPlot chart ``data`` = (x, y_1, ...).
 
     ``constants``: series that hold one value (sent as lists); ``markers``: series that are
-    gaps but for a few samples (their samples are kept, sent as lists with None);
-    ``shadows``: {series: series it repeats when unchanged}, sent as all gaps when equal.
-    The other series are the curves that choose the samples and go as float32.
+    gaps but for a few samples (their samples are kept); ``shadows``: {series: series it
+    repeats when unchanged}, which then does not take part in choosing the samples. The
+    series other than constants go as float32.
     """
     arrays = [np.asarray(a, dtype=float) for a in data]
     x = arrays[0]
@@ -106,10 +113,10 @@ def chart(
     out: list[WireSeries] = [x[idx].astype(np.float32)]
     for i in range(1, len(arrays)):
         a = arrays[i][idx]
-        if i in hidden:
-            out.append([None] * idx.size)
-        elif i in constants or i in markers:
+        if i in constants:
             out.append(_as_list(a))
+        elif i in markers:
+            out.append(np.where(np.isfinite(a), a, np.nan).tolist())
         else:
             out.append(a.astype(np.float32))
     return tuple(out)

@@ -667,17 +667,36 @@ class ClassStore:
         A session that :meth:`disconnect` marked gone stays disconnected (a late publish of
         its worker cannot bring it back).
         """
-        if not isinstance(snapshot, Snapshot):
-            raise ParameterError(f"snapshot must be a Snapshot (got a {type(snapshot).__name__})")
-        key = _check_key(snapshot.session_key)
-        name = _display(snapshot.name)
-        data = _snapshot_data(snapshot)
+        self.publish_many([snapshot])
+
+    def publish_many(self, snapshots: Sequence[Snapshot]) -> None:
+        """:meth:`publish` of several snapshots in one write transaction (a studio process
+        publishes its students together: one commit instead of one per student)."""
+        rows = []
+        for snapshot in snapshots:
+            if not isinstance(snapshot, Snapshot):
+                raise ParameterError(
+                    f"snapshot must be a Snapshot (got a {type(snapshot).__name__})"
+                )
+            name = _display(snapshot.name)
+            rows.append(
+                (
+                    _check_key(snapshot.session_key),
+                    self.owner,
+                    name,
+                    name_key(name),
+                    int(bool(snapshot.connected)),
+                    _snapshot_data(snapshot),
+                )
+            )
+        if not rows:
+            return
         self._ensure_heartbeat()
         now = self._clock()
         with self._write() as c:
             if now - self._last_beat > self.stale_after / 8:
                 self._beat(c, now)
-            c.execute(
+            c.executemany(
                 "INSERT INTO presence "
                 "(session_key, owner, name, name_key, connected, gone, updated, data) "
                 "VALUES (?, ?, ?, ?, ?, 0, ?, ?) ON CONFLICT (session_key) DO UPDATE SET "
@@ -686,7 +705,7 @@ class ClassStore:
                 "gone = CASE WHEN presence.owner = excluded.owner THEN presence.gone ELSE 0 END, "
                 "owner = excluded.owner, name = excluded.name, name_key = excluded.name_key, "
                 "updated = excluded.updated, data = excluded.data",
-                (key, self.owner, name, name_key(name), int(bool(snapshot.connected)), now, data),
+                [(k, o, n, nk, conn, now, d) for k, o, n, nk, conn, d in rows],
             )
 
     def disconnect(self, session_key: str) -> None:

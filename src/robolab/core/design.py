@@ -119,7 +119,11 @@ class Gains:
             num = num[1:]
         if num.size <= 1:
             return ()
-        return tuple(complex(z) for z in np.roots(num))
+        # Degree 1 or 2: the closed forms of the locus module (np.roots' companion matrix and
+        # eigenvalue call cost 60 us of a 1 ms studio frame; the oracle tests compare both).
+        from .locus import rootlist
+
+        return tuple(rootlist(tuple(float(c) for c in num)))
 
     def tf(self):
         """``control.TransferFunction`` of K(s)."""

@@ -67,8 +67,9 @@ class Host(Protocol):
     def record(self, key: str, value: Any) -> None:
         """Record the newest value of input ``key`` and wake the worker."""
 
-    def set_quiet(self, key: str, value: Any) -> None:
-        """Record ``value`` for ``key`` without a recomputation (designed gains)."""
+    def set_quiet(self, key: str, value: Any, *, expect: Any = ...) -> bool:
+        """Record ``value`` for ``key`` without a recomputation (designed gains); with
+        ``expect``, only while ``key`` still holds ``expect``. Whether it was recorded."""
 
     def refresh(self) -> None:
         """Compute and push one more frame from the same inputs."""

@@ -25,8 +25,9 @@ class ControllerPart:
     """Why the design is refused, or empty."""
     readout: str | None
     """Gains, zeros, the PID's extra pole (None: keep the last one)."""
-    gain_text: tuple[tuple[str, str], ...]
-    """Designed gains for the (disabled) manual boxes; empty in manual mode."""
+    gain_text: tuple[tuple[str, str, Any], ...]
+    """Designed gains for the (disabled) manual boxes, as (input, text, the input's value the
+    frame was computed from); empty in manual mode."""
     show_kd: bool
     """K_D box shown (PD, PID)."""
     show_ki: bool
@@ -65,7 +66,9 @@ def _visibility(inputs: Mapping[str, Any]) -> _Visibility:
 def view(frame: Frame, inputs: Mapping[str, Any], ctx: Context) -> ControllerPart:
     """The controller's message, readout, designed gains and which widgets are shown."""
     v = _visibility(inputs)
-    text = () if v.manual else tuple(sorted(frame.gain_text.items()))
+    text = (
+        () if v.manual else tuple((k, t, inputs.get(k)) for k, t in sorted(frame.gain_text.items()))
+    )
     return ControllerPart(
         message=frame.errors.get("controller", ""),
         readout=frame.gains_md or None,
@@ -132,9 +135,10 @@ class ControllerPane:
             self.readout.content = part.readout
         # Designed gains go into the disabled manual boxes (and the inputs), so switching to
         # manual keeps the current numbers.
-        for k, text in part.gain_text:
-            self._host.set_quiet(k, text)
-            if p.fields[k].value != text:
+        for k, text, seen in part.gain_text:
+            # Only over the value the frame was computed from: a gain the student typed
+            # meanwhile (the frame is already stale) is kept, and the next frame follows.
+            if self._host.set_quiet(k, text, expect=seen) and p.fields[k].value != text:
                 p.fields[k].set(text)
         self._show(part)
         if previous is None or part.arm != previous.arm:
