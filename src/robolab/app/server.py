@@ -20,7 +20,7 @@ import viser
 
 from ..errors import ParameterError, RobolabError
 from ..lessons import Lesson, find_lesson, load_lessons_report
-from . import guard
+from . import guard, heap
 from .classlink import ClassLink
 from .scene import resolve_robot
 
@@ -117,6 +117,7 @@ class Studio:
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
         self._gone: set[int] = set()
+        heap.limit_arenas()  # before viser's threads start (see heap.py)
         # viser prints its own banner with a localhost URL; the command prints ours.
         with contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host=host, port=port, label="robolab", verbose=False)
@@ -225,6 +226,7 @@ class Studio:
         if session is not None:
             session.close()
             guard.session_closed(client)  # guard: pushes to this tab warn again from now on
+            heap.trim_soon()  # the departed tab's freed heap back to the system
 
     def wait_sessions(self, count: int, timeout: float = 30.0) -> list[Session]:
         """Block until ``count`` sessions are live; return them (oldest first)."""
