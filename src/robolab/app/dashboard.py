@@ -13,7 +13,7 @@ student's closed-loop poles, "Show this design" (loads a student's design into t
 instructor's own studio), and the students' address as a QR code. The students' sessions
 live in other processes (the studio's workers); what the dashboard shows comes from the
 class directory's database, read twice a second by one thread (:class:`Dashboard`), so the
-dashboard costs the students nothing but their 4 Hz snapshots.
+dashboard costs the students nothing but their 2 Hz snapshots.
 """
 
 from __future__ import annotations
