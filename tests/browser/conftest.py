@@ -136,8 +136,7 @@ def ready_page(chromium: Any) -> Iterator[Callable[..., tuple[Any, Any]]]:
 
 
 def _new_session(studio: Any, before: set[int], timeout_s: float) -> Any:
-    studio.wait_sessions(len(before) + 1, timeout=timeout_s)
-    fresh = [s for k, s in sorted(studio.sessions.items()) if k not in before]
-    if not fresh:
+    session = studio.wait_new_session(before, timeout=timeout_s)
+    if session is None:
         raise AssertionError(f"the page opened no studio session within {timeout_s:g} s")
-    return fresh[-1]
+    return session

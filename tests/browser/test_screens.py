@@ -153,8 +153,8 @@ def _open(
     page = br.new_page(chromium, size)
     opened.append(page)
     page.goto(studio.url + query, timeout=timeout_s * 1000)
-    studio.wait_sessions(len(before) + 1, timeout=timeout_s)
-    session = [s for k, s in sorted(studio.sessions.items()) if k not in before][-1]
+    session = studio.wait_new_session(before, timeout=timeout_s)
+    assert session is not None, f"the page opened no studio session within {timeout_s:g} s"
     if settings:
         session.apply(settings)
     view = session.pane("view")

@@ -529,3 +529,36 @@ def test_sample_tree_counts_children(child: subprocess.Popen[bytes]) -> None:
     assert alone.pids == (child.pid,) and alone.rss_bytes > 50_000_000
     assert tree.rss_bytes > alone.rss_bytes and tree.cpu_s > 0
     assert sample_tree(2**22 + 12345) is None  # no such process
+
+
+def test_run_coroutine_nests_inside_a_running_loop() -> None:
+    """run_coroutine runs from a thread whose loop is running, where asyncio.run refuses."""
+    import asyncio
+
+    async def answer() -> int:
+        await asyncio.sleep(0)
+        return 42
+
+    async def caller() -> int:
+        with pytest.raises(RuntimeError, match="running event loop"):
+            asyncio.run(answer())
+        return loadtest.run_coroutine(answer())
+
+    # The outer call goes through run_coroutine too: this test may itself run under a running
+    # loop (the browser tests' Playwright keeps one marked running for the whole session).
+    assert loadtest.run_coroutine(caller()) == 42
+    assert loadtest.run_coroutine(answer()) == 42
+
+
+def test_run_coroutine_hands_back_the_coroutines_error() -> None:
+    """An exception raised in the nested loop's thread reaches the caller unchanged."""
+    import asyncio
+
+    async def fail() -> None:
+        raise loadtest.LoadTestError("the studio went away")
+
+    async def caller() -> None:
+        loadtest.run_coroutine(fail())
+
+    with pytest.raises(loadtest.LoadTestError, match="^the studio went away$"):
+        loadtest.run_coroutine(caller())

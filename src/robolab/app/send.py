@@ -4,14 +4,18 @@ viser 1.1's ``GuiUplotHandle.data`` setter casts every series to float64 numpy (
 sample, sent raw and uncompressed); :func:`set_uplot` sends the compact form of
 :mod:`robolab.app.wire` (float32 arrays, lists with None for gaps) as it is. It sets the
 handle's stored props and queues the same ``GuiUpdateMessage`` the setter would, so the
-handle reads back what the browser got. Checked against viser 1.1.1 (pinned <1.2).
+handle reads back what the browser got; :func:`rebuild_uplot` replaces a chart whose series,
+axes or padding change (see its docstring for the client race it avoids). Checked against
+viser 1.1.1 (pinned <1.2).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["set_if_changed", "set_uplot"]
+import numpy as np
+
+__all__ = ["rebuild_uplot", "set_if_changed", "set_uplot"]
 
 
 def set_uplot(handle: Any, data: tuple[Any, ...]) -> None:
@@ -33,3 +37,45 @@ def set_if_changed(handle: Any, name: str, value: Any) -> bool:
         return False
     setattr(handle, name, value)
     return True
+
+
+def rebuild_uplot(handle: Any, data: tuple[Any, ...], **props: Any) -> Any:
+    """A new uPlot chart in ``handle``'s place (same container, order and props, with
+    ``props`` such as ``series``, ``axes`` or ``padding`` changed) showing ``data``; the old
+    chart is removed. Returns the new handle.
+
+    Why not assign the props: viser's client (uplot-react) makes the chart again when its
+    series, axes or padding change, and when new data comes in the same batch of messages (a
+    busy page batches them) it builds the new chart from the data it held before and keeps
+    that x range: the new curve showed cut off at the old end (measured in Chromium with the
+    second core busy: the step response's x scale stayed at the placeholder's [0, 1] while
+    its data ran to 1.112 s, and viser keeps such a range as a user's zoom from then on).
+    A chart of its own starts from its own data: it is made with a two-sample placeholder
+    and gets ``data`` as an ordinary update (compact, as :func:`set_uplot` sends it), which
+    the client either folds into the new chart before drawing it or applies as it applies
+    every update while a slider moves.
+    """
+    impl = handle._impl
+    gui = impl.gui_api
+    kw = {
+        k: getattr(handle, k)
+        for k in (
+            "mode", "title", "series", "bands", "scales", "axes", "legend", "cursor", "focus",
+            "aspect", "height", "padding", "order", "visible",
+        )
+    }  # fmt: skip
+    kw.update(props)
+    placeholder = tuple(
+        np.array([0.0, 1.0]) if i == 0 else np.zeros(2) for i in range(len(kw["series"]))
+    )
+    # Why the container dance: viser adds to the calling thread's current container, and
+    # this runs on a session's worker thread outside any ``with folder:`` block.
+    snapshot = gui._snapshot_container_context()
+    gui._set_container_uuid(impl.parent_container_id)
+    try:
+        new = gui.add_uplot(placeholder, **kw)
+    finally:
+        gui._restore_container_context(snapshot)
+    handle.remove()
+    set_uplot(new, data)
+    return new

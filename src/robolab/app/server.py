@@ -239,6 +239,14 @@ class Studio:
                 self._changed.wait(left)
             return [self.sessions[k] for k in sorted(self.sessions)]
 
+    def wait_new_session(self, known: set[int], timeout: float = 30.0) -> Session | None:
+        """Block until a session whose id is not in ``known`` is live; the newest such one,
+        or None on timeout (sessions that leave meanwhile do not matter, unlike a count)."""
+        with self._lock:
+            self._changed.wait_for(lambda: any(k not in known for k in self.sessions), timeout)
+            fresh = [k for k in sorted(self.sessions) if k not in known]
+            return self.sessions[fresh[-1]] if fresh else None
+
     def wait_no_sessions(self, timeout: float = 10.0) -> bool:
         """Block until every session closed; False on timeout."""
         with self._lock:

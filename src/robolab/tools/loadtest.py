@@ -30,19 +30,22 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from .probes import INPUTS, LoadTestError, Probe, make_probe
 from .procstat import TreeSample, loadavg, sample_tree
 from .student import Student
+
+T = TypeVar("T")
 
 __all__ = [
     "BUDGETS",
@@ -1123,6 +1126,35 @@ def _validate(args: argparse.Namespace) -> str:
     return ""
 
 
+def run_coroutine(coro: Coroutine[Any, Any, T]) -> T:
+    """``asyncio.run(coro)``, also from a thread whose event loop is already running.
+
+    Why: a caller may hold a running loop in this thread (a notebook, or Playwright's sync API,
+    which keeps its loop marked running between calls, as the browser tests' session-wide
+    Chromium does), and ``asyncio.run`` refuses to nest. Then the coroutine gets a fresh loop
+    on a thread of its own and this thread waits for it.
+    """
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        return asyncio.run(coro)
+    result: list[T] = []
+    error: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            result.append(asyncio.run(coro))
+        except BaseException as exc:  # handed back to the caller's thread below
+            error.append(exc)
+
+    thread = threading.Thread(target=target, name="robolab-loadtest-loop")
+    thread.start()
+    thread.join()
+    if error:
+        raise error[0]
+    return result[0]
+
+
 def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None]:
     """Start (or attach to) the studio and measure; (figures, the studio's command line), or
     (None, None) after printing why it could not run."""
@@ -1147,7 +1179,7 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
             url, pid = args.url, args.server_pid
         # Timestamps are taken on the event loop's thread: keep other threads' slices short.
         sys.setswitchinterval(0.001)
-        raw = asyncio.run(_measure(args, url, pid))
+        raw = run_coroutine(_measure(args, url, pid))
     except LoadTestError as exc:
         failure = str(exc)
     finally:

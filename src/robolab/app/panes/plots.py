@@ -19,7 +19,7 @@ import viser
 from .. import plots, wire
 from ..layout import Layout
 from ..model import Frame
-from ..send import set_uplot
+from ..send import rebuild_uplot, set_uplot
 from ..widgets import empty_plot
 from . import Context, Host, changed
 from .fields import add_input
@@ -39,6 +39,14 @@ _CHARTS = {
     "voltage": plots.voltage_series,
     "disturbance": plots.disturbance_series,
 }
+
+_REGISTRY = {
+    "step": "step",
+    "terms": "pd_terms",
+    "voltage": "voltage",
+    "disturbance": "disturbance",
+}
+"""Chart name -> its name in the session's panel registry."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +173,7 @@ class PlotsPane:
 
     def __init__(self, host: Host, values: dict[str, Any]) -> None:
         gui, p = host.gui, host.panels
+        self._host = host
         self._memo: dict[str, tuple[Any, Any]] = {}
         # Why a lock: the view pane sets the charts' heights from its camera callback while
         # the worker pushes data and styles here.
@@ -228,6 +237,11 @@ class PlotsPane:
             ),
         )
 
+    def _replace(self, name: str, handle: Any) -> None:
+        """Keep the new chart ``handle`` of chart ``name`` here and in the panel registry."""
+        setattr(self, name, handle)
+        self._host.panels.add(_REGISTRY[name], handle)
+
     def _charts(self) -> dict[str, Any]:
         return {
             "step": self.step,
@@ -246,13 +260,12 @@ class PlotsPane:
     def _push(self, part: PlotsPart, previous: PlotsPart | None) -> None:
         charts = self._charts()
         style = plots.style_for(part.present)
+        rebuild: dict[str, dict[str, Any]] = {}  # chart -> the props its new chart gets
         if style != self._style:
-            # uPlot's series are fixed when a chart is made: viser sends the new series and
-            # the client makes the chart again with the data it holds (the same place, the
-            # same handle); the charts not shown now get theirs too.
+            # uPlot's series are fixed when a chart is made: every chart is made again (the
+            # same place), the ones not shown now too.
             self._style = style
-            for name, handle in charts.items():
-                handle.series = _CHARTS[name](style)
+            rebuild = {name: {"series": _CHARTS[name](style)} for name in charts}
             self._axes.clear()
             self._sized.clear()
         if changed(part, previous, "locus"):
@@ -269,11 +282,15 @@ class PlotsPane:
                 # Resize for longer labels at once, for shorter ones only past 8 px (a new
                 # axis makes the chart again: no churn while a slider moves).
                 if have is None or _needs(have, want):
-                    handle.axes = want[0]
-                    handle.padding = want[1]
+                    rebuild.setdefault(name, {}).update(axes=want[0], padding=want[1])
                     self._axes[name] = want
-            if changed(part, previous, name):
-                set_uplot(handle, getattr(part, name))
+            data = getattr(part, name) if changed(part, previous, name) else None
+            if name in rebuild:
+                # New axes, padding or series make a new chart, never props on the old one
+                # in the same push as new data (see robolab.app.send.rebuild_uplot).
+                self._replace(name, rebuild_uplot(handle, data or handle.data, **rebuild[name]))
+            elif data is not None:
+                set_uplot(handle, data)
         if previous is None or part.show_terms != previous.show_terms:
             self.terms.visible = part.show_terms
         if previous is None or part.show_voltage != previous.show_voltage:
