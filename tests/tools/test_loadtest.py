@@ -552,7 +552,6 @@ def test_run_coroutine_nests_inside_a_running_loop() -> None:
 
 def test_run_coroutine_hands_back_the_coroutines_error() -> None:
     """An exception raised in the nested loop's thread reaches the caller unchanged."""
-    import asyncio
 
     async def fail() -> None:
         raise loadtest.LoadTestError("the studio went away")
@@ -560,5 +559,5 @@ def test_run_coroutine_hands_back_the_coroutines_error() -> None:
     async def caller() -> None:
         loadtest.run_coroutine(fail())
 
-    with pytest.raises(loadtest.LoadTestError, match="^the studio went away$"):
+    with pytest.raises(loadtest.LoadTestError, match=r"^the studio went away$"):
         loadtest.run_coroutine(caller())
