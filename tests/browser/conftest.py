@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import os
 import re
+import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -140,3 +142,14 @@ def _new_session(studio: Any, before: set[int], timeout_s: float) -> Any:
     if session is None:
         raise AssertionError(f"the page opened no studio session within {timeout_s:g} s")
     return session
+
+
+@pytest.fixture
+def busy_core() -> Iterator[None]:
+    """Another process spinning on a core while the test runs (a student's laptop, CI)."""
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield
+    finally:
+        proc.kill()
+        proc.wait()

@@ -8,9 +8,6 @@ held before; see :func:`robolab.app.send.rebuild_uplot`).
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -36,17 +33,6 @@ SPANS_JS = """() => {
 }"""
 """Whether every chart holds computed data (more than the two placeholder samples) and its
 x scale is that data's range."""
-
-
-@pytest.fixture
-def busy_core() -> Iterator[None]:
-    """Another process spinning on a core while the test runs (a student's laptop, CI)."""
-    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-    try:
-        yield
-    finally:
-        proc.kill()
-        proc.wait()
 
 
 def _assert_spans(page: Any, when: str) -> None:

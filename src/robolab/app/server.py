@@ -22,7 +22,7 @@ from ..errors import ParameterError, RobolabError
 from ..lessons import Lesson, find_lesson, load_lessons_report
 from . import guard, heap
 from .classlink import ClassLink
-from .scene import resolve_robot
+from .scene import camera_for, resolve_robot
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -136,8 +136,16 @@ class Studio:
             brand_color=(31, 95, 191),
         )
         cam = self.server.initial_camera
-        cam.position = (0.55, -0.75, 0.65)
-        cam.look_at = (0.12, 0.0, 0.12)
+        if self.robot.nv >= 2:
+            # Why the initial camera frames the arm too (not only each tab's camera, which the
+            # 3D pane sets when it draws an arm): a page still loading applies the initial
+            # camera when its 3D view mounts, after the tab's own camera message when the
+            # machine is busy (seen in CI: the planar arm shown from the single link's close
+            # view). Agreeing cameras make that order harmless.
+            cam.position, cam.look_at = camera_for(self.robot)
+        else:
+            cam.position = (0.55, -0.75, 0.65)
+            cam.look_at = (0.12, 0.0, 0.12)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
 
