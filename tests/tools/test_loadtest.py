@@ -540,8 +540,10 @@ def test_run_coroutine_nests_inside_a_running_loop() -> None:
         return 42
 
     async def caller() -> int:
+        refused = answer()
         with pytest.raises(RuntimeError, match="running event loop"):
-            asyncio.run(answer())
+            asyncio.run(refused)
+        refused.close()  # asyncio.run refused it before awaiting it
         return loadtest.run_coroutine(answer())
 
     # The outer call goes through run_coroutine too: this test may itself run under a running
