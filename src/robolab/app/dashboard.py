@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
+from .widgets import make_server
+
 if TYPE_CHECKING:
     from ..arm import Robot
     from ..classroom import Snapshot
@@ -141,20 +143,14 @@ class Dashboard:
         self._views: dict[int, Any] = {}
         self._snaps: dict[str, Snapshot] = {}
         self._stop = threading.Event()
-        with contextlib.redirect_stdout(io.StringIO()), _token_gate(token):
-            self.server = viser.ViserServer(
-                host=host, port=port, label="robolab instructor", verbose=False
+        with _token_gate(token):
+            self.server = make_server(
+                host, port, label="robolab instructor", brand_color=(120, 60, 160)
             )
         self.host = host
         """Bind address."""
         self.port: int = self.server.get_port()
         """Port bound."""
-        self.server.gui.configure_theme(
-            show_share_button=False,
-            show_logo=False,
-            control_width="large",
-            brand_color=(120, 60, 160),
-        )
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         self._thread = threading.Thread(target=self._poll, name="robolab-dashboard", daemon=True)

@@ -39,6 +39,7 @@ __all__ = [
     "locus_view",
     "pd_terms",
     "pd_terms_plot",
+    "region_trace",
     "spec_region",
     "step_plot",
     "thin_indices",
@@ -194,6 +195,19 @@ def label_width(text: str, font_px: float) -> float:
     return em * font_px
 
 
+UPLOT_TICKS: dict[str, Any] = dict(
+    mantissas=(1, 2, 2.5, 5, 10), max_decimals=3, minus="-", group=True
+)
+"""How uPlot writes its auto ticks (``Intl.NumberFormat``: hyphen minus, grouped thousands,
+at most 3 decimals; increments of 1, 2, 2.5 or 5 times a power of ten)."""
+
+PLOTLY_TICKS: dict[str, Any] = dict(
+    pad=0.0, max_ticks=10, mantissas=(1, 2, 5, 10), max_decimals=6, minus="\u2212", group=False
+)
+"""How plotly writes its auto ticks (at most 10 per axis at 1, 2 or 5 times a power of ten,
+U+2212 minus, no grouping)."""
+
+
 def axis_labels(
     lo: float,
     hi: float,
@@ -229,16 +243,7 @@ def uplot_y_size(lo: float, hi: float, style: Style) -> int:
     tick label (uPlot pads an auto range by 10 %, ticks at least 30 px apart on charts up to
     600 px, ``Intl.NumberFormat``: hyphen minus, grouped thousands, at most 3 decimals) plus
     the tick (10 px) and the gap (5 px); a multiple of 4, at least 40."""
-    labels = axis_labels(
-        lo,
-        hi,
-        pad=0.1,
-        max_ticks=20,
-        mantissas=(1, 2, 2.5, 5, 10),
-        max_decimals=3,
-        minus="-",
-        group=True,
-    )
+    labels = axis_labels(lo, hi, pad=0.1, max_ticks=20, **UPLOT_TICKS)
     need = max(label_width(t, style.font_px) for t in labels) + 10 + 5 + 4
     return max(40, math.ceil(need / 4.0) * 4)
 
@@ -246,16 +251,7 @@ def uplot_y_size(lo: float, hi: float, style: Style) -> int:
 def uplot_right_pad(lo: float, hi: float, style: Style) -> int:
     """Right padding [CSS px] of a uPlot chart whose x data span ``[lo, hi]``: half its
     widest x tick label (centred on the last tick) and a margin; at least viser's 24."""
-    labels = axis_labels(
-        lo,
-        hi,
-        pad=0.0,
-        max_ticks=12,
-        mantissas=(1, 2, 2.5, 5, 10),
-        max_decimals=3,
-        minus="-",
-        group=True,
-    )
+    labels = axis_labels(lo, hi, pad=0.0, max_ticks=12, **UPLOT_TICKS)
     return max(24, math.ceil(max(label_width(t, style.font_px) for t in labels) / 2 + 6))
 
 
@@ -538,24 +534,8 @@ def locus_margins(
     x tick label (centred on a tick at the edge); the top one the title and up to three rows
     of legend; the bottom one the x labels and title."""
     f = style.font_px
-    ylab = axis_labels(
-        *y_range,
-        pad=0.0,
-        max_ticks=10,
-        mantissas=(1, 2, 5, 10),
-        max_decimals=6,
-        minus="\u2212",
-        group=False,
-    )
-    xlab = axis_labels(
-        *x_range,
-        pad=0.0,
-        max_ticks=10,
-        mantissas=(1, 2, 5, 10),
-        max_decimals=6,
-        minus="\u2212",
-        group=False,
-    )
+    ylab = axis_labels(*y_range, **PLOTLY_TICKS)
+    xlab = axis_labels(*x_range, **PLOTLY_TICKS)
     yw = max(label_width(t, f) for t in ylab)
     xw = max(label_width(t, f) for t in xlab)
     title = 1.35 * (f + 1)
@@ -621,6 +601,37 @@ def restyle_locus(fig: FigureDict, style: Style) -> FigureDict:
     return FigureDict(data=traces, layout=lay, config=fig.get("config", {}))
 
 
+def region_trace(
+    zeta: float,
+    sigma: float,
+    x0: float,
+    y1: float,
+    *,
+    name: str,
+    fill: str,
+    line: str,
+    width: float,
+) -> dict[str, Any] | None:
+    """The plotly trace shading the spec region ``zeta``, ``sigma`` (:func:`spec_region`)
+    within the view's left edge ``x0`` and height ``y1``, dashed outline; None when the region
+    is outside the view."""
+    poly = spec_region(zeta, sigma, x0, y1)
+    if not poly:
+        return None
+    xs, ys = zip(*poly, strict=True)
+    return dict(
+        type="scatter",
+        x=[*xs, xs[0]],
+        y=[*ys, ys[0]],
+        fill="toself",
+        fillcolor=fill,
+        line=dict(color=line, width=width, dash="dash"),
+        mode="lines",
+        name=name,
+        hoverinfo="skip",
+    )
+
+
 def locus_figure(analysis: Analysis, spec: Spec | None, style: Style = NORMAL) -> FigureDict:
     """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded, drawn in
     ``style`` (its margins hold the tick labels of its ranges: :func:`locus_margins`)."""
@@ -628,22 +639,18 @@ def locus_figure(analysis: Analysis, spec: Spec | None, style: Style = NORMAL) -
     c = style.palette
     traces: list[dict[str, Any]] = []
     if spec is not None:
-        poly = spec_region(spec.zeta, spec.sigma, x0, y1)
-        if poly:
-            xs, ys = zip(*poly, strict=True)
-            traces.append(
-                dict(
-                    type="scatter",
-                    x=[*xs, xs[0]],
-                    y=[*ys, ys[0]],
-                    fill="toself",
-                    fillcolor=_rgba(c.spec, 0.13),
-                    line=dict(color=_rgba(c.spec, 0.6), width=style.thin, dash="dash"),
-                    mode="lines",
-                    name=f"meets specs (ζ ≥ {spec.zeta:.3g}, Re s ≤ {-spec.sigma:.3g})",
-                    hoverinfo="skip",
-                )
-            )
+        region = region_trace(
+            spec.zeta,
+            spec.sigma,
+            x0,
+            y1,
+            name=f"meets specs (ζ ≥ {spec.zeta:.3g}, Re s ≤ {-spec.sigma:.3g})",
+            fill=_rgba(c.spec, 0.13),
+            line=_rgba(c.spec, 0.6),
+            width=style.thin,
+        )
+        if region is not None:
+            traces.append(region)
     roots = np.asarray(analysis.locus.roots)
     for j, (re, im) in enumerate(_branches(roots, (x0, x1), (y0, y1))):
         traces.append(

@@ -23,6 +23,7 @@ from ..lessons import Lesson, find_lesson, load_lessons_report
 from . import guard, heap
 from .classlink import ClassLink
 from .scene import camera_for, resolve_robot
+from .widgets import make_server
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -118,9 +119,7 @@ class Studio:
         self._changed = threading.Condition(self._lock)
         self._gone: set[int] = set()
         heap.limit_arenas()  # before viser's threads start (see heap.py)
-        # viser prints its own banner with a localhost URL; the command prints ours.
-        with contextlib.redirect_stdout(io.StringIO()):
-            self.server = viser.ViserServer(host=host, port=port, label="robolab", verbose=False)
+        self.server = make_server(host, port, label="robolab", brand_color=(31, 95, 191))
         # -- guard (issue 10): hostile input, malformed frames, allocator (see guard.py) --
         guard.install(self.server)
         self._skipped: set[int] = set()  # tabs closed before their studio was built
@@ -129,12 +128,6 @@ class Studio:
         """Bind address."""
         self.port: int = self.server.get_port()
         """Port actually bound."""
-        self.server.gui.configure_theme(
-            show_share_button=False,
-            show_logo=False,
-            control_width="large",
-            brand_color=(31, 95, 191),
-        )
         cam = self.server.initial_camera
         if self.robot.nv >= 2:
             # Why the initial camera frames the arm too (not only each tab's camera, which the

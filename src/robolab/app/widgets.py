@@ -18,6 +18,7 @@ robolab.app, ``# type: ignore[misc]`` marks such assignments, for this reason an
 from __future__ import annotations
 
 import contextlib
+import io
 import math
 import threading
 from collections.abc import Iterator
@@ -30,7 +31,21 @@ import viser
 from ..inputs import INPUTS, parse_number
 from .format import fmt
 
-__all__ = ["Echo", "LogField", "Panels", "empty_plot", "input_widget"]
+__all__ = ["Echo", "LogField", "Panels", "empty_plot", "input_widget", "make_server"]
+
+
+def make_server(
+    host: str, port: int, *, label: str, brand_color: tuple[int, int, int]
+) -> viser.ViserServer:
+    """A viser server on ``host:port`` in robolab's theme: no share button (an internet
+    tunnel), no logo, wide controls, ``brand_color``. viser's own banner (a localhost URL) is
+    swallowed: the commands print robolab's addresses."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
+    server.gui.configure_theme(
+        show_share_button=False, show_logo=False, control_width="large", brand_color=brand_color
+    )
+    return server
 
 
 class Echo:

@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .wsclient import camera_state
+
 __all__ = [
     "FENCE_LABEL",
     "HOSTILE_VALUES",
@@ -111,28 +113,13 @@ _EXTRA_PROPS: tuple[dict[str, Any], ...] = (
 """``updates`` dicts with properties the browser never sends (it only sends ``value``)."""
 
 
-def _camera() -> dict[str, Any]:
-    return {
-        "type": "ViewerCameraMessage",
-        "wxyz": (1.0, 0.0, 0.0, 0.0),
-        "position": (1.5, -1.5, 1.0),
-        "fov": 1.0,
-        "near": 0.01,
-        "far": 100.0,
-        "image_height": 800,
-        "image_width": 1280,
-        "look_at": (0.0, 0.0, 0.3),
-        "up_direction": (0.0, 0.0, 1.0),
-    }
-
-
 def _malformed_frames() -> tuple[tuple[str, bytes | str], ...]:
     import msgspec
 
     enc = msgspec.msgpack.encode
     valid = enc({"type": "GuiUpdateMessage", "uuid": "x", "updates": {"value": 1.0}})
-    bad_camera = {**_camera(), "fov": "wide", "wxyz": "abcd"}
-    short_camera = {**_camera(), "position": [1.0, 2.0]}
+    bad_camera = {**camera_state(), "fov": "wide", "wxyz": "abcd"}
+    short_camera = {**camera_state(), "position": [1.0, 2.0]}
     return (
         ("random bytes", random.Random(1).randbytes(64)),
         ("truncated msgpack", valid[:-3]),
@@ -242,7 +229,7 @@ class ProtocolClient:
         self._thread = threading.Thread(target=self._drain, daemon=True, name="hostile-drain")
         self._thread.start()
         if open_session:
-            self.send(_camera())
+            self.send(camera_state())
 
     # -- receiving -------------------------------------------------------------------------
 

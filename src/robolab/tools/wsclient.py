@@ -34,6 +34,7 @@ __all__ = [
     "View",
     "Widget",
     "camera_message",
+    "camera_state",
     "decode_frame",
     "gui_update",
     "subprotocol",
@@ -63,22 +64,25 @@ def ws_url(url: str) -> str:
     return "ws://" + url
 
 
+def camera_state() -> dict[str, Any]:
+    """The camera message a 1280x800 browser tab reports first, as a dict."""
+    return {
+        "type": "ViewerCameraMessage",
+        "wxyz": (1.0, 0.0, 0.0, 0.0),
+        "position": (1.5, -1.5, 1.0),
+        "fov": 1.0,
+        "near": 0.01,
+        "far": 100.0,
+        "image_height": 800,
+        "image_width": 1280,
+        "look_at": (0.0, 0.0, 0.3),
+        "up_direction": (0.0, 0.0, 1.0),
+    }
+
+
 def camera_message() -> bytes:
     """The camera a 1280x800 browser tab reports first (viser then opens the session)."""
-    return msgspec.msgpack.encode(
-        {
-            "type": "ViewerCameraMessage",
-            "wxyz": (1.0, 0.0, 0.0, 0.0),
-            "position": (1.5, -1.5, 1.0),
-            "fov": 1.0,
-            "near": 0.01,
-            "far": 100.0,
-            "image_height": 800,
-            "image_width": 1280,
-            "look_at": (0.0, 0.0, 0.3),
-            "up_direction": (0.0, 0.0, 1.0),
-        }
-    )
+    return msgspec.msgpack.encode(camera_state())
 
 
 def gui_update(uuid: str, value: Any) -> bytes:

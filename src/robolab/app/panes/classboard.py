@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ...errors import RobolabError
-from ..plots import FigureDict, spec_region
+from ..plots import FigureDict, region_trace
 
 if TYPE_CHECKING:
     from ...classroom import Snapshot
@@ -112,22 +112,18 @@ def splane_figure(snaps: Sequence[Snapshot]) -> FigureDict:
     x0, x1, y1 = -1.2 * ref, 0.25 * ref, 1.2 * ref
     traces: list[dict[str, Any]] = []
     if region is not None:
-        poly = spec_region(region[0], region[1], x0, y1)
-        if poly:
-            poly_x, poly_y = zip(*poly, strict=True)
-            traces.append(
-                dict(
-                    type="scatter",
-                    x=[*poly_x, poly_x[0]],
-                    y=[*poly_y, poly_y[0]],
-                    fill="toself",
-                    fillcolor="rgba(44,160,44,0.13)",
-                    line=dict(color="rgba(44,160,44,0.55)", width=1, dash="dash"),
-                    mode="lines",
-                    name=f"spec (ζ ≥ {region[0]:.3g}, Re s ≤ {-region[1]:.3g})",
-                    hoverinfo="skip",
-                )
-            )
+        shaded = region_trace(
+            region[0],
+            region[1],
+            x0,
+            y1,
+            name=f"spec (ζ ≥ {region[0]:.3g}, Re s ≤ {-region[1]:.3g})",
+            fill="rgba(44,160,44,0.13)",
+            line="rgba(44,160,44,0.55)",
+            width=1,
+        )
+        if shaded is not None:
+            traces.append(shaded)
     for i, s in enumerate(live):
         xs = [min(max(p[0], x0), x1) for p in s.poles]
         ys = [min(max(p[1], -y1), y1) for p in s.poles]
