@@ -12,6 +12,7 @@ examples a fixed function of each test, so CI gives the same verdict on the same
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -117,3 +118,20 @@ def open_studio(chromium: Any, studio: Any) -> Iterator[Callable[..., Any]]:
     finally:
         for ctx in contexts:
             ctx.close()
+
+
+def _wait_until(pred: Callable[[], object], timeout: float = 120.0) -> bool:
+    """Poll ``pred()`` until true; False after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+@pytest.fixture
+def wait_until() -> Callable[..., bool]:
+    """``wait_until(pred, timeout=120.0)``: poll a condition (browser events, processes and
+    threads reach their state at their own pace on a busy machine; never a fixed sleep)."""
+    return _wait_until

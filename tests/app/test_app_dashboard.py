@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,45 +18,23 @@ from robolab.app.session import Session
 from robolab.tools.bench_arm_studio import HeadlessClient
 
 
-def wait_for(pred, timeout: float = 60.0) -> bool:
-    """Poll ``pred()`` until true."""
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.05)
-    return True
-
-
-@pytest.fixture
-def student_server() -> Iterator[viser.ViserServer]:
-    """A viser server for one student's page."""
-    with contextlib.redirect_stdout(io.StringIO()):
-        s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        yield s
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            s.stop()
-
-
 def test_the_dashboard_shows_a_students_edit_and_their_design(
-    tmp_path: Path, student_server: viser.ViserServer
+    tmp_path: Path, server: viser.ViserServer, wait_until: Callable[..., bool]
 ) -> None:
     """A student's name and edit reach the table; Show this design loads the same frame."""
     link = ClassLink(tmp_path / "class")
-    student = Session(student_server, robot=robot_by_name("single_link"), classroom=link)
+    student = Session(server, robot=robot_by_name("single_link"), classroom=link)
     dash = Dashboard(tmp_path / "class", poll_s=0.2, robot=robot_by_name("single_link"))
     client = HeadlessClient(dash.url)
     try:
-        assert wait_for(lambda: dash.views == 1)
+        assert wait_until(lambda: dash.views == 1, 60)
         (board,) = dash.boards()
         student.panels.name.value = "Grace <b>H</b>"
         student.apply({"controller": "PID", "overshoot_pct": 8.0})
         assert student.wait_settled(60)
-        assert wait_for(lambda: "Grace &lt;b&gt;H&lt;/b&gt;" in board.table.content, 30)
-        assert wait_for(lambda: "Grace <b>H</b>" in board.choose.options, 30)
-        assert wait_for(
+        assert wait_until(lambda: "Grace &lt;b&gt;H&lt;/b&gt;" in board.table.content, 30)
+        assert wait_until(lambda: "Grace <b>H</b>" in board.choose.options, 30)
+        assert wait_until(
             lambda: any(
                 s.controller == "PID" for s in dash.snapshots() if s.name.startswith("Grace")
             ),
@@ -83,7 +58,9 @@ def test_the_dashboard_shows_a_students_edit_and_their_design(
         link.close()
 
 
-def test_a_token_dashboard_answers_only_under_its_path(tmp_path: Path) -> None:
+def test_a_token_dashboard_answers_only_under_its_path(
+    tmp_path: Path, wait_until: Callable[..., bool]
+) -> None:
     """With a token: / and wrong tokens get 404 and no studio; /i/<token>/ gets the page."""
     dash = Dashboard(tmp_path / "class", token="s3cret-T0ken", poll_s=0.2)
     try:
@@ -101,7 +78,7 @@ def test_a_token_dashboard_answers_only_under_its_path(tmp_path: Path) -> None:
         assert dash.views == 0
         ok = HeadlessClient(dash.url.rstrip("/"))
         try:
-            assert wait_for(lambda: dash.views == 1)
+            assert wait_until(lambda: dash.views == 1, 60)
         finally:
             ok.close()
     finally:

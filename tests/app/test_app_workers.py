@@ -11,7 +11,7 @@ import re
 import signal
 import subprocess
 import sys
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -91,17 +91,7 @@ def established(pid: int, port: int) -> int:
     return n
 
 
-def wait_for(pred, timeout: float = 120.0) -> bool:
-    """Poll ``pred()`` until true (processes start and connect at their own pace)."""
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.1)
-    return True
-
-
-def test_two_workers_share_the_port_and_the_class() -> None:
+def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool]) -> None:
     """Both workers listen on the printed port and both hold students' connections."""
     from robolab.tools.bench_arm_studio import HeadlessClient
 
@@ -115,7 +105,7 @@ def test_two_workers_share_the_port_and_the_class() -> None:
         assert len(pids) == 2
         # 16 students: the kernel spreads them; all on one of two workers would be 2^-15.
         clients = [HeadlessClient(f"http://127.0.0.1:{port}/") for _ in range(16)]
-        assert wait_for(lambda: all(c.counts()[0] > 0 for c in clients))
+        assert wait_until(lambda: all(c.counts()[0] > 0 for c in clients))
         per_worker = [established(p, port) for p in pids]
         assert sum(per_worker) == 16 and min(per_worker) >= 1, per_worker
     finally:
@@ -127,7 +117,9 @@ def test_two_workers_share_the_port_and_the_class() -> None:
     assert "stopped" in rest and "Traceback" not in rest
 
 
-def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced() -> None:
+def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced(
+    wait_until: Callable[..., bool],
+) -> None:
     """A killed worker comes back; after Ctrl-C no worker process is left."""
     proc = serve("--port", "0", "--workers", "2")
     try:
@@ -135,7 +127,7 @@ def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced() -> None:
         first = workers_of(proc.pid)
         assert len(first) == 2
         os.kill(first[0], signal.SIGKILL)
-        assert wait_for(
+        assert wait_until(
             lambda: len(workers_of(proc.pid)) == 2 and first[0] not in workers_of(proc.pid)
         )
         now = workers_of(proc.pid)
@@ -143,7 +135,7 @@ def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced() -> None:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)
     assert proc.returncode == 0
-    assert wait_for(lambda: not any(Path(f"/proc/{p}").exists() for p in now), 30)
+    assert wait_until(lambda: not any(Path(f"/proc/{p}").exists() for p in now), 30)
 
 
 def test_bad_worker_counts_are_refused() -> None:

@@ -8,7 +8,7 @@ to computed torque; the robot menu switches robots.
 from __future__ import annotations
 
 import io
-import time
+from collections.abc import Callable
 from typing import Any
 
 import pytest
@@ -34,16 +34,6 @@ COUNT_POSES_JS = """([name, ms]) => new Promise(resolve => {
   };
   poll();
 })"""
-
-
-def wait_until(pred: Any, timeout: float = 120.0) -> bool:
-    """Poll ``pred()`` until it is true (a browser event reaches the session a little later)."""
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.05)
-    return True
 
 
 def click_button(page: Any, text: str) -> None:
@@ -78,7 +68,7 @@ def changed_pixels(a: Any, b: Any, threshold: int = 24) -> int:
 
 
 def test_planar_arm_renders_plays_and_switches_controller(
-    make_studio: Any, ready_page: Any, artifacts: Any
+    make_studio: Any, ready_page: Any, artifacts: Any, wait_until: Callable[..., bool]
 ) -> None:
     """planar_2r: drawn, Play moves pose and pixels, Pause holds, dropdown -> computed torque."""
     studio = make_studio("planar_2r")
@@ -150,7 +140,9 @@ def test_panda_renders_and_animates(make_studio: Any, ready_page: Any) -> None:
     assert session.internal_errors == [] and session.pane("arm").runner.internal_errors == []
 
 
-def test_robot_menu_switches_to_another_robot(make_studio: Any, ready_page: Any) -> None:
+def test_robot_menu_switches_to_another_robot(
+    make_studio: Any, ready_page: Any, wait_until: Callable[..., bool]
+) -> None:
     """The Robot menu (catalogue names only) replaces planar_2r by UR5 in the page."""
     studio = make_studio("planar_2r")
     page, session = ready_page(studio, size=(1440, 900))

@@ -8,8 +8,7 @@ a token-protected dashboard.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -44,16 +43,6 @@ def open_folder(page: Any, title: str) -> None:
     head.click()
 
 
-def wait_until(pred: Any, timeout: float = 120.0) -> bool:
-    """Poll ``pred()`` until true (browser events reach the server a little later)."""
-    deadline = time.monotonic() + timeout
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.05)
-    return True
-
-
 @pytest.fixture
 def class_dir(tmp_path: Path) -> Path:
     """A fresh class directory."""
@@ -78,16 +67,15 @@ def student_page(chromium: Any, studio: Any, pages: list[Any]) -> tuple[Any, Any
     page = br.new_page(chromium, (1440, 900))
     pages.append(page)
     page.goto(studio.url)
-    assert wait_until(lambda: len(set(studio.sessions) - before) == 1)
-    (key,) = set(studio.sessions) - before
-    session = studio.sessions[key]
+    session = studio.wait_new_session(before, timeout=120)
+    assert session is not None and len(set(studio.sessions) - before) == 1
     assert session.wait_settled(120)
     br.wait_until_ready(page, timeout_s=180, min_frame=session.frames)
     return page, session
 
 
 def test_a_students_edit_shows_on_the_dashboard(
-    chromium: Any, class_studio: Any, class_dir: Path
+    chromium: Any, class_studio: Any, class_dir: Path, wait_until: Callable[..., bool]
 ) -> None:
     """Name typed and a PID chosen in the student's page: the dashboard's table and s-plane
     show both, with the name escaped."""
@@ -120,7 +108,7 @@ def test_a_students_edit_shows_on_the_dashboard(
 
 
 def test_share_then_open_in_another_context_gives_the_identical_frame(
-    chromium: Any, class_studio: Any
+    chromium: Any, class_studio: Any, wait_until: Callable[..., bool]
 ) -> None:
     """Share in one student's page, type the code in another's: the same gains, poles,
     metrics."""
@@ -150,7 +138,9 @@ def test_share_then_open_in_another_context_gives_the_identical_frame(
             p.context.close()
 
 
-def test_progress_survives_a_studio_restart(chromium: Any, class_dir: Path) -> None:
+def test_progress_survives_a_studio_restart(
+    chromium: Any, class_dir: Path, wait_until: Callable[..., bool]
+) -> None:
     """A named student's lesson step is back after the studio restarts on the same class
     directory, once they type the same name."""
     from robolab.app import Studio
@@ -183,7 +173,9 @@ def test_progress_survives_a_studio_restart(chromium: Any, class_dir: Path) -> N
         again.stop()
 
 
-def test_a_student_browser_cannot_load_a_token_dashboard(chromium: Any, class_dir: Path) -> None:
+def test_a_student_browser_cannot_load_a_token_dashboard(
+    chromium: Any, class_dir: Path, wait_until: Callable[..., bool]
+) -> None:
     """Without the token path the dashboard answers 404 and builds no instructor studio."""
     from robolab.app.dashboard import Dashboard
 
