@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
+from .widgets import empty_plot
 
 __all__ = ["rebuild_uplot", "set_if_changed", "set_uplot"]
 
@@ -65,15 +65,12 @@ def rebuild_uplot(handle: Any, data: tuple[Any, ...], **props: Any) -> Any:
         )
     }  # fmt: skip
     kw.update(props)
-    placeholder = tuple(
-        np.array([0.0, 1.0]) if i == 0 else np.zeros(2) for i in range(len(kw["series"]))
-    )
     # Why the container dance: viser adds to the calling thread's current container, and
     # this runs on a session's worker thread outside any ``with folder:`` block.
     snapshot = gui._snapshot_container_context()
     gui._set_container_uuid(impl.parent_container_id)
     try:
-        new = gui.add_uplot(placeholder, **kw)
+        new = gui.add_uplot(empty_plot(kw["series"]), **kw)
     finally:
         gui._restore_container_context(snapshot)
     handle.remove()
