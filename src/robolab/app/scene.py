@@ -170,6 +170,11 @@ def _xyz(v: np.ndarray) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
+ANGLE_RESOLUTION = 1e-4
+"""Smallest change of the single link's angle that is sent [rad] (0.006 deg: a tenth of a
+millimetre at a metre from the joint, far below a pixel of the 3D view)."""
+
+
 class RobotView:
     """The robot drawn in one scene (``client.scene``).
 
@@ -186,6 +191,7 @@ class RobotView:
         self._target = target
         self._theta = np.array(robot.home, dtype=float)
         self._angle = math.nan
+        self._setpoint = math.nan
         with _URDF_LOCK:
             try:
                 self._urdf = ViserUrdf(target, robot.urdf, root_node_name="/robot")
@@ -210,8 +216,11 @@ class RobotView:
 
     def set_angle(self, angle: float) -> None:
         """Set the first joint to home + ``angle`` [rad] (the others stay at home)."""
-        if not math.isfinite(angle) or angle == self._angle:
-            return  # every frame of a paused single link asks for the same final angle
+        if not math.isfinite(angle) or abs(angle - self._angle) < ANGLE_RESOLUTION:
+            # A paused single link shows the response's last sample, which every spec edit
+            # moves by ~3e-5 rad: re-sending the pose for it was 5 % of a studio process's
+            # CPU with 30 students dragging (issue 11, py-spy --gil) for no visible change.
+            return
         self._angle = angle
         theta = self._theta.copy()
         theta[0] = float(self.robot.home[0]) + angle
@@ -246,6 +255,9 @@ class RobotView:
         """Draw the commanded link angle as a green line from the joint axis (single link)."""
         if not math.isfinite(angle) or self.robot.name != "single_link":
             return
+        if angle == self._setpoint:
+            return  # viser re-sends an equal array (it compares only hashable props)
+        self._setpoint = angle
         c, s = math.cos(angle), math.sin(angle)
         pts = np.array([[[0.0, 0.0, 0.21], [0.5 * c, 0.5 * s, 0.21]]])
         self._target_line.points = pts

@@ -13,18 +13,33 @@ from __future__ import annotations
 
 from typing import Any
 
+import msgspec
+
 from .widgets import empty_plot
 
-__all__ = ["rebuild_uplot", "set_if_changed", "set_uplot"]
+_encode = msgspec.msgpack.Encoder().encode
+
+__all__ = ["packed", "rebuild_uplot", "set_if_changed", "set_uplot"]
 
 
 def set_uplot(handle: Any, data: tuple[Any, ...]) -> None:
-    """Show ``data`` (x, series...) in a uPlot chart without viser's float64 cast."""
+    """Show ``data`` (x, series...) in a uPlot chart without viser's float64 cast.
+
+    The handle keeps ``data`` as given; the message carries the list series (constant lines,
+    markers) already packed as msgpack (``msgspec.Raw``): the same bytes on the wire, but
+    viser's serializer no longer walks them item by item (~130 us of the step chart's
+    ~150 us per frame on this machine; its numpy arrays still go as raw buffers)."""
     impl = handle._impl
     if impl.removed:
         return
     impl.props.data = data
-    handle._queue_update("data", data)
+    handle._queue_update("data", packed(data))
+
+
+def packed(data: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``data`` with every list series replaced by its msgpack encoding (``msgspec.Raw``),
+    which msgspec copies into the message as it is."""
+    return tuple(msgspec.Raw(_encode(s)) if isinstance(s, list) else s for s in data)
 
 
 def set_if_changed(handle: Any, name: str, value: Any) -> bool:

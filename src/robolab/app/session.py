@@ -29,6 +29,7 @@ import viser
 from ..errors import ParameterError
 from ..inputs import ARM_INPUTS, INPUTS, check, joint_of, label_of
 from ..lessons import SETTABLE, Lesson
+from . import callbacks
 from . import format as fm
 from .arm_plan import arm_defaults, is_arm, remember_robot, robot_by_name
 from .frames import FrameMaker
@@ -144,6 +145,8 @@ class Session:
         self._panes: dict[str, Pane] = {}
         self._alive = alive or (lambda: True)
         self._seat = seat
+        # Before any widget exists: the inputs' handlers run where their events arrive.
+        callbacks.install(getattr(target, "gui", None))
         self._build(robot, lessons, lesson, classroom)
         self.worker = CoalescingWorker(self._job, name=f"robolab-{self.name}")
         if not self._alive():
@@ -223,8 +226,12 @@ class Session:
         """The pane named ``key`` ("specs", "arm", "lesson", ...); KeyError when absent."""
         return self._panes[key]
 
-    def safe(self, fn: Callable[..., None]) -> Callable[..., None]:
-        """Wrap a handler so no exception reaches viser's log (a bug is kept and shown)."""
+    def safe(self, fn: Callable[..., None], *, inline: bool = False) -> Callable[..., None]:
+        """Wrap a handler so no exception reaches viser's log (a bug is kept and shown).
+
+        ``inline``: the handler never blocks (it records a value), so a browser event runs it
+        on viser's event loop at once instead of on viser's thread pool
+        (:mod:`robolab.app.callbacks`)."""
 
         def run(*args: Any) -> None:
             if self._closed:
@@ -234,7 +241,7 @@ class Session:
             except Exception as exc:
                 self.internal_error("handler", exc)
 
-        return run
+        return callbacks.inline(run) if inline else run
 
     def internal_error(self, where: str, exc: BaseException) -> None:
         """Keep the traceback of an unexpected exception and show it in the Result panel."""

@@ -61,8 +61,9 @@ class Host(Protocol):
     def gui(self) -> viser.GuiApi:
         """The session's GUI."""
 
-    def safe(self, fn: Callable[..., None]) -> Callable[..., None]:
-        """Wrap a widget callback so no exception reaches viser's log."""
+    def safe(self, fn: Callable[..., None], *, inline: bool = False) -> Callable[..., None]:
+        """Wrap a widget callback so no exception reaches viser's log; ``inline``: it never
+        blocks and runs where the browser's event arrives (:mod:`robolab.app.callbacks`)."""
 
     def record(self, key: str, value: Any) -> None:
         """Record the newest value of input ``key`` and wake the worker."""

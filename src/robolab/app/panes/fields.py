@@ -14,8 +14,9 @@ def add_field(host: Host, key: str, values: dict[str, Any]) -> LogField:
     """A text + log-slider field for input ``key``, registered and wired to the session."""
     f = LogField.of(host.gui, key, values.get(key), host.echo)
     host.panels.fields[key] = f
-    f.text.on_update(host.safe(lambda _e: _from_field(host, f, True)))
-    f.slider.on_update(host.safe(lambda _e: _from_field(host, f, False)))
+    # inline: recording a value never blocks (robolab.app.callbacks)
+    f.text.on_update(host.safe(lambda _e: _from_field(host, f, True), inline=True))
+    f.slider.on_update(host.safe(lambda _e: _from_field(host, f, False), inline=True))
     return f
 
 
@@ -34,7 +35,7 @@ def add_input(host: Host, key: str, values: dict[str, Any], **kw: Any) -> Any:
         if not host.echo.active:
             host.record(key, h.value)
 
-    h.on_update(host.safe(changed))
+    h.on_update(host.safe(changed, inline=True))
     return h
 
 
