@@ -8,6 +8,7 @@ arm controllers of sections 176.4-176.6), and each session's :class:`ArmRunner` 
 live simulation. ARCHITECTURE.md (top of the repository) draws the rooms.
 """
 
+from . import viser_cast as _viser_cast
 from .arm_plan import ARM_DEFAULTS as ARM_DEFAULTS
 from .arm_plan import ArmFrame as ArmFrame
 from .arm_plan import ArmPlan as ArmPlan
@@ -22,3 +23,7 @@ from .presets import MotorPreset as MotorPreset
 from .server import Studio as Studio
 from .session import Session as Session
 from .worker import CoalescingWorker as CoalescingWorker
+
+# Before any handle exists (they are made at run time, never at import): viser's property
+# cast without its per-call typing work (robolab.app.viser_cast says why and what was checked).
+_viser_cast.install()
