@@ -703,6 +703,21 @@ _plotly_js: str | None = None
 _plotly_lock = threading.Lock()
 
 
+def ascii_js(source: str) -> str:
+    """``source`` with each non-ASCII character written as a ``\\uXXXX`` escape; unchanged
+    when it has a character beyond U+FFFF (no four-digit escape) or none at all.
+
+    Why: plotly.min.js has 25 non-ASCII characters (CJK calendar names, "µ", U+FFFD), all in
+    regular-expression literals, where the escape means the same character. With them
+    CPython stores the 4.8-million-character text at two bytes per character (9.6 MB) and,
+    the first time msgspec encodes it for a tab, keeps a UTF-8 copy beside it (4.8 MB more,
+    for the life of the process); pure ASCII is one byte per character and is its own UTF-8.
+    """
+    if source.isascii() or any(ord(c) > 0xFFFF for c in source):
+        return source
+    return "".join(c if c.isascii() else f"\\u{ord(c):04x}" for c in source)
+
+
 def _cached_plotly_js() -> str:
     """plotly.min.js of the installed plotly, read once per process (as viser reads it)."""
     global _plotly_js
@@ -713,7 +728,7 @@ def _cached_plotly_js() -> str:
             import plotly
 
             path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-            _plotly_js = path.read_text(encoding="utf-8")
+            _plotly_js = ascii_js(path.read_text(encoding="utf-8"))
         return _plotly_js
 
 

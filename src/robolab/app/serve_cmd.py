@@ -94,6 +94,9 @@ class _Running:
             )
             self.port, self.port_moved = self.studio.port, self.studio.port_moved
             self.lesson, self.lesson_warning = self.studio.lesson, self.studio.lesson_warning
+            from .heap import freeze_startup
+
+            freeze_startup()  # `robolab serve` only serves from here on (see heap.py)
             return
         from ..lessons import find_lesson, load_lessons_report
         from .scene import resolve_robot

@@ -30,9 +30,46 @@ if TYPE_CHECKING:
     from ..classroom import Design
 from .session import Session
 
-__all__ = ["Studio", "lan_addresses"]
+__all__ = ["Studio", "lan_addresses", "warm_up"]
 
 _log = logging.getLogger("robolab.app")
+
+
+def warm_up(robot: Robot) -> None:
+    """Do, once per process, what the first session of a studio would do for all the others:
+    import the 3D view's libraries (viser's URDF view pulls in yourdfpy, trimesh, networkx,
+    shapely, scipy.sparse: ~530 modules), load ``robot``'s meshes (shared by the sessions),
+    read plotly.js (one copy per process) and compute the first frame (the numerics' own
+    lazy imports).
+
+    Why before the port opens: a studio process that has served nobody yet is ~50 MiB
+    smaller than one that has served one student (``robolab loadtest``: +57 MB for the first
+    student of a cold process, +11 MB with this warm-up, then ~1.2 MB per student). Without
+    it that cost lands on whichever process the first student of a class happens to reach
+    (each ``--workers`` process has its own), is paid during the lesson, slows that
+    student's first plot, and reads as memory the class kept after it left.
+    """
+    from viser.extras import ViserUrdf  # noqa: F401  (its imports are the cost)
+
+    from .arm_plan import arm_defaults, is_arm
+    from .frames import FrameMaker
+    from .model import DEFAULTS
+    from .scene import _URDF_LOCK
+
+    try:
+        with _URDF_LOCK:  # the lock RobotView holds around the shared yourdfpy model
+            robot.urdf  # noqa: B018  (a cached property: loads the meshes once)
+    except RobolabError as exc:  # a robot that cannot be drawn says so in each session
+        _log.warning("robolab: %s", exc)
+    with contextlib.suppress(Exception):  # no plotly: the sessions say so themselves
+        guard._cached_plotly_js()
+    inputs = {**DEFAULTS, "robot": robot.name}
+    if is_arm(robot):
+        inputs.update(arm_defaults(robot))
+    try:
+        FrameMaker().compute(inputs, robot)
+    except Exception as exc:  # the sessions compute (and report) their own frames
+        _log.warning("robolab: warm-up frame not computed: %s: %s", type(exc).__name__, exc)
 
 
 def lan_addresses() -> list[str]:
@@ -119,6 +156,7 @@ class Studio:
         self._changed = threading.Condition(self._lock)
         self._gone: set[int] = set()
         heap.limit_arenas()  # before viser's threads start (see heap.py)
+        warm_up(self.robot)
         self.server = make_server(host, port, label="robolab", brand_color=(31, 95, 191))
         # -- guard (issue 10): hostile input, malformed frames, allocator (see guard.py) --
         guard.install(self.server)

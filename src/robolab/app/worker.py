@@ -66,28 +66,33 @@ class ComputePool:
 
     def _loop(self) -> None:
         while True:
+            # Why a method per job: its locals (the worker, hence its whole session) are gone
+            # when it returns, so a thread waiting for the next job keeps no closed tab alive.
+            self._run_one()
+
+    def _run_one(self) -> None:
+        with self._cond:
+            self._cond.wait_for(lambda: bool(self._queue))
+            w = self._queue.popleft()
+            w._queued = False
+            if w._closed or not w._pending:
+                return
+            # Consume every wake so far: the job reads the newest inputs itself.
+            w._pending = False
+            w._running = True
+            w._thread = threading.current_thread()
+        try:
+            w._job()
+        except Exception:  # the job reports its own errors; this is a last resort
+            _log.exception("robolab worker job failed")
+        finally:
             with self._cond:
-                self._cond.wait_for(lambda: bool(self._queue))
-                w = self._queue.popleft()
-                w._queued = False
-                if w._closed or not w._pending:
-                    continue
-                # Consume every wake so far: the job reads the newest inputs itself.
-                w._pending = False
-                w._running = True
-                w._thread = threading.current_thread()
-            try:
-                w._job()
-            except Exception:  # the job reports its own errors; this is a last resort
-                _log.exception("robolab worker job failed")
-            finally:
-                with self._cond:
-                    w._running = False
-                    w._thread = None
-                    w._runs += 1
-                    if w._pending:
-                        self._enqueue(w)  # woken during the run: to the back of the queue
-                    self._cond.notify_all()
+                w._running = False
+                w._thread = None
+                w._runs += 1
+                if w._pending:
+                    self._enqueue(w)  # woken during the run: to the back of the queue
+                self._cond.notify_all()
 
 
 _pool: ComputePool | None = None

@@ -125,6 +125,9 @@ def _worker_main(opts: WorkerOptions, ready: Any, index: int, parent: int) -> No
         ready.put(("error", index, f"could not share port {opts.port} (got {studio.port})"))
         studio.stop()
         return
+    from .heap import freeze_startup
+
+    freeze_startup()  # this process only serves: releases walk the sessions only (heap.py)
     ready.put(("ready", index, os.getpid()))
     try:
         while not stop.wait(0.5):
