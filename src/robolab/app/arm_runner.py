@@ -1,30 +1,56 @@
 """The live arm: one student's 1 kHz simulation, animated at ~30 frames per second.
 
-An :class:`ArmRunner` is a daemon thread per session that owns a
-:class:`robolab.arm.Simulator` (so the simulator, which is not thread-safe, has exactly one
-user). While playing, each tick (every 1/:data:`FPS` s) advances the simulation by the
-wall-clock time elapsed times the playback speed -- about 33 steps of 1 ms -- and hands a
-:class:`Tick` (the configuration, errors, end-effector position, manipulability) to a
-*sink*, which pushes it to the browser inside one ``atomic()`` block. The sink is the
-arm pane's (:class:`robolab.app.panes.arm.ArmPane`); tests may pass their own.
+An :class:`ArmRunner` is a session's arm: it owns a :class:`robolab.arm.Simulator`. While
+playing, each tick (every 1/:data:`FPS` s) advances the simulation by the wall-clock time
+elapsed times the playback speed -- about 33 steps of 1 ms -- and hands a :class:`Tick` (the
+configuration, errors, end-effector position, manipulability) to a *sink*, which pushes it
+to the browser inside one ``atomic()`` block. The sink is the arm pane's
+(:class:`robolab.app.panes.arm.ArmPane`); tests may pass their own.
+
+The ticks of every runner of a process are run by one shared :class:`_Ticker`: a small pool
+of daemon threads (:data:`TICKER_THREADS`, more while ticks are late, up to
+:data:`TICKER_MAX_THREADS`) taking the runner whose tick is due next from a queue. Fifteen
+threads each waking 30 times a second convoy on the interpreter lock (measured with 15
+runners: 0.67 ms CPU per frame against 0.48-0.54 ms for one thread ticking them all; in a
+30-student load test the slowest arm fell to 10 fps in 2 of 3 runs with a thread per arm,
+21-23 fps with the pool); a pool keeps the guarantees of a thread per runner: a
+runner is queued at most once and ticked by one thread at a time (so the simulator, which
+is not thread-safe, has exactly one user), and one student's slow tick (a re-plan, a long
+chunk) occupies one pool thread while the others serve everyone else.
 
 Threads meet here: GUI callbacks and the session's worker call :meth:`submit`, :meth:`play`,
 :meth:`pause` and :meth:`reset` from other threads. They only store the newest request under
-the runner's condition and wake it; the runner applies them at its next tick, so a burst of
-slider events costs one re-plan, and a slow student cannot stall another one's animation
-(each runner has its own thread; nothing is shared but the read-only robot model).
+the runner's condition and queue it; the runner applies them at its next tick, so a burst of
+slider events costs one re-plan (nothing is shared between runners but the read-only robot
+model).
 
 A new plan re-plans the move from wherever the arm is (position and velocity kept), in a new
 simulator (the controller kind, drives or reference may all change). Reset puts the arm at
 the plan's start (home) with time 0: Play then runs exactly the preview of
 :func:`robolab.app.arm_preview.compute_arm`. Divergence (``Trajectory.failure``) stops the
 animation with the simulator's message; only Reset continues.
+
+The simulator runs a little ahead of the frame shown (:class:`_Track`): a tick that needs
+steps not simulated yet simulates at least :data:`AHEAD_STEPS` of them in one
+``Simulator.step`` call (a chunk costs a fixed ~0.1 ms besides its steps, so fewer, longer
+chunks cost less per frame) and the frames show its samples; warnings are released when the
+animation reaches the step of their event. A run from the plan's start keeps its samples (up
+to :data:`REPLAY_BYTES`): Reset then Play of the same motion replays them instead of
+simulating the move again -- the same simulation, sample for sample -- and continues the
+simulator where it stopped. A re-plan from mid-motion starts a new simulator at the shown
+sample's state. :meth:`ArmRunner.adopt` takes an already simulated run of the plan (the
+preview's, with its simulator) so that Play after a new plan plays it instead of simulating
+the move a second time.
 """
 
 from __future__ import annotations
 
+import bisect
+import heapq
+import itertools
 import logging
 import math
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -38,9 +64,9 @@ from .arm_plan import ArmPlan, build_reference, ee_pose_of
 from .arm_preview import chart_columns, error_labels, manipulability_along
 
 if TYPE_CHECKING:
-    from ..arm import Robot
+    from ..arm import Robot, Simulator, Trajectory
 
-__all__ = ["FPS", "ArmRunner", "Sink", "Tick"]
+__all__ = ["FPS", "TICKER_MAX_THREADS", "TICKER_THREADS", "ArmRunner", "Sink", "Tick"]
 
 _log = logging.getLogger("robolab.app")
 
@@ -62,6 +88,21 @@ READOUT_EVERY = 6
 joint-space controller, effective inertia): 5 per second."""
 TRAIL_EVERY = 30
 """Simulation steps per point of the end-effector trail."""
+AHEAD_STEPS = 150
+"""Simulation steps per ``Simulator.step`` call at least (the simulator runs up to this far
+ahead of the frame shown: 0.15 s at 1 kHz)."""
+TICKER_THREADS = 2
+"""Threads ticking the arms of a process (one may be held by a slow tick)."""
+TICKER_MAX_THREADS = 4
+"""Threads at most: one more starts when a due tick waits longer than a frame."""
+TICKER_STANDBY = 0.015
+"""Seconds a due tick waits for the first ticker thread before the next one takes it."""
+TICKER_IDLE_EXIT = 30.0
+"""Seconds an extra ticker thread (above :data:`TICKER_THREADS`) waits idle before it ends."""
+REPLAY_BYTES = 1_000_000
+"""Samples of a run from the plan's start kept for a replay after Reset, at most [bytes]
+(48 bytes per step for a 2-joint arm: its longest move; a run that outgrows it is simulated
+again after Reset)."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +142,7 @@ class Sink(Protocol):
     """Where ticks go (the session implements it)."""
 
     def push_tick(self, tick: Tick) -> None:
-        """Show one frame (called on the runner's thread)."""
+        """Show one frame (called on a ticker thread, one frame of a runner at a time)."""
 
 
 class ArmRunner:
@@ -113,12 +154,14 @@ class ArmRunner:
         self._plan: ArmPlan | None = None
         self._pending_plan: ArmPlan | None = None
         self._pending_reset = False
+        self._pending_adopt: tuple[ArmPlan, Any, Any] | None = None
         self._refresh = False
         self._busy = False
         self._playing = False
         self._closed = False
         self._failure = ""
-        self._sim: Any = None
+        self._track: _Track | None = None
+        self._b = 0  # the simulator's step shown (t = t_base + b dt)
         self._t_base = 0.0
         self._t_shown = 0.0
         self._fresh = True
@@ -134,11 +177,25 @@ class ArmRunner:
         self._desired: np.ndarray | None = None
         self._law_warnings: set[str] = set()
         self.internal_errors: list[str] = []
-        """Unexpected exceptions on the runner thread (a bug; the session shows them)."""
+        """Unexpected exceptions in a tick (a bug; the session shows them)."""
         self.on_state: Callable[[bool, str], None] | None = None
         """Called with (playing, failure) when either changes (for button labels)."""
-        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-        self._thread.start()
+        self.name = name
+        """The runner's name (logs)."""
+        # The animation clock (ticker threads only, one at a time).
+        self._ticking = False  # the last tick ended playing: the clock runs on
+        self._last = self._deadline = 0.0
+        self._carry = 0.0
+        # Queue state: guarded by the ticker's lock (see _Ticker).
+        self._sched = "parked"  # "queued", "running", "done"
+        self._due = 0.0
+        self._token = 0
+        self._rewake = False
+        self._tick_thread = 0  # ident of the thread running this runner's tick, else 0
+        self._finished = threading.Event()
+        self._thread = _Finished(self._finished)
+        """Joinable like a thread of its own: ``join`` returns once the runner is closed and
+        its last tick is over."""
 
     # -- state ----------------------------------------------------------------------------
 
@@ -188,8 +245,8 @@ class ArmRunner:
 
     @property
     def alive(self) -> bool:
-        """Whether the runner thread runs."""
-        return self._thread.is_alive()
+        """Whether the runner still ticks (False once closed and its last tick is over)."""
+        return not self._finished.is_set()
 
     def idle(self, timeout: float = 10.0) -> bool:
         """Block until no plan, reset or refresh is pending and no frame is being pushed
@@ -235,6 +292,26 @@ class ArmRunner:
                 return
             self._pending_plan = plan
             self._cond.notify_all()
+        _TICKER.wake(self)
+
+    def adopt(self, plan: ArmPlan, run: Trajectory, sim: Simulator) -> None:
+        """Offer an already simulated run of ``plan`` from its start (the preview's).
+
+        ``run`` must be ``sim.step(n)`` of a fresh ``Simulator`` built as the runner builds
+        its own (``plan.robot``, ``plan.controller``, ``build_reference(plan, plan.start,
+        0.0)``, ``drives=plan.drives``, ``theta0=plan.start``), and ``sim`` the simulator
+        that made it, standing right after it; the runner takes ``sim`` over
+        (``Simulator.claim``). At its next tick, if the arm shows this motion from its start
+        and has simulated no further than the sample shown (or ``run`` repeats its samples
+        exactly), the frames play ``run`` and the simulation continues in ``sim``: Play
+        after a new plan does not simulate the move a second time. Otherwise the offer is
+        dropped (nothing changes).
+        """
+        with self._cond:
+            if self._closed:
+                return
+            self._pending_adopt = (plan, run, sim)
+        # Applied at the next tick (a paused arm takes it when it plays or is reset).
 
     def play(self) -> bool:
         """Start the animation; False when it cannot run (no plan, failed: Reset first)."""
@@ -244,6 +321,7 @@ class ArmRunner:
             changed = not self._playing
             self._playing = True
             self._cond.notify_all()
+        _TICKER.wake(self)
         if changed:
             self._state_changed()
         return True
@@ -255,6 +333,7 @@ class ArmRunner:
             self._playing = False
             self._refresh = changed  # one more frame shows the final chart and trail
             self._cond.notify_all()
+        _TICKER.wake(self)
         if changed:
             self._state_changed()
 
@@ -272,17 +351,19 @@ class ArmRunner:
             was = self._playing
             self._playing = False
             self._cond.notify_all()
+        _TICKER.wake(self)
         if was:
             self._state_changed()
 
     def close(self) -> None:
-        """Stop the thread (the tab closed). Idempotent."""
+        """Stop the runner (the tab closed): returns once its last tick is over (at most
+        2 s). Idempotent."""
         with self._cond:
             self._closed = True
             self._playing = False
             self._cond.notify_all()
-        if threading.current_thread() is not self._thread:
-            self._thread.join(2.0)
+        if not _TICKER.cancel(self) and self._tick_thread != threading.get_ident():
+            self._finished.wait(2.0)
 
     def _state_changed(self) -> None:
         cb = self.on_state
@@ -294,86 +375,91 @@ class ArmRunner:
 
     # -- thread ---------------------------------------------------------------------------
 
-    def _loop(self) -> None:
-        period = 1.0 / FPS
-        last = time.monotonic()
-        deadline = last
-        carry = 0.0
-        while True:
-            with self._cond:
-                if not self._playing:
-                    self._cond.wait_for(
-                        lambda: (
-                            self._closed
-                            or self._playing
-                            or self._refresh
-                            or self._pending_plan is not None
-                            or self._pending_reset
-                        )
-                    )
-                    self._refresh = False
-                    last = deadline = time.monotonic()
-                    carry = 0.0
-                else:
-                    left = deadline - time.monotonic()
-                    if left > 0:  # a plan or a reset may wake us earlier: that is fine
-                        self._cond.wait(left)
-                if self._closed:
-                    self._cond.notify_all()
-                    return
-                plan = self._pending_plan
-                reset = self._pending_reset
-                self._pending_plan = None
-                self._pending_reset = False
-                playing = self._playing
-                if not playing:
-                    # A Pause during the wait above: this frame is the refresh it asked for.
-                    self._refresh = False
-                self._busy = True
-            now = time.monotonic()
-            elapsed = 0.0
-            if playing:
-                # Simulated time follows the wall clock; ticks keep a fixed 1/FPS cadence
-                # (a late tick does not delay the next ones, a very late one skips ahead).
-                elapsed, last = now - last, now
-                if now >= deadline:
-                    deadline += period
-                    if deadline < now:
-                        deadline = now + period
-            try:
-                tick = self._step(plan, reset, playing, elapsed, carry)
-                if playing:
-                    carry = tick[1]
-                if tick[0] is not None:
-                    self._sink.push_tick(tick[0])
-            except Exception as exc:
-                import traceback
-
-                self.internal_errors.append("".join(traceback.format_exception(exc)))
-                _log.error("robolab arm runner: internal error: %s", exc)
-                with self._cond:
-                    self._playing = False
-                    self._failure = f"internal error: {exc} (please report it)"
-                self._state_changed()
-            with self._cond:
-                self._busy = False
-                self._frames += 1
-                if self._sim is not None:
-                    self._t_shown = self._t_base + self._sim.t
+    def _tick(self) -> tuple[float | None, bool]:
+        """One iteration of the runner (a ticker thread, one at a time): apply the requests,
+        advance and push a frame when there is something to do. Returns (when the next tick
+        is due [monotonic s] or None to wait for a request, whether the runner is closed)."""
+        with self._cond:
+            if self._closed:
                 self._cond.notify_all()
+                return None, True
+            if not self._ticking:
+                if not (
+                    self._playing
+                    or self._refresh
+                    or self._pending_plan is not None
+                    or self._pending_reset
+                ):
+                    return None, False  # nothing to do: wait for a request
+                # Paused until now: the animation clock starts again.
+                self._refresh = False
+                self._last = self._deadline = time.monotonic()
+                self._carry = 0.0
+            plan = self._pending_plan
+            reset = self._pending_reset
+            adopt = self._pending_adopt
+            self._pending_plan = None
+            self._pending_reset = False
+            self._pending_adopt = None
+            playing = self._playing
+            if not playing:
+                # A Pause since the last tick: this frame is the refresh it asked for.
+                self._refresh = False
+            self._busy = True
+        now = time.monotonic()
+        elapsed = 0.0
+        if playing:
+            # Simulated time follows the wall clock; ticks keep a fixed 1/FPS cadence on a
+            # grid all runners share (so the ticker serves the due ones back to back after
+            # one wake-up): a late tick does not delay the next ones, a very late one skips
+            # ahead.
+            elapsed, self._last = now - self._last, now
+            if now >= self._deadline:
+                self._deadline = _next_frame(now)
+        try:
+            tick = self._step(plan, reset, playing, elapsed, self._carry, adopt)
+            if playing:
+                self._carry = tick[1]
+            if tick[0] is not None:
+                self._sink.push_tick(tick[0])
+        except Exception as exc:
+            import traceback
+
+            self.internal_errors.append("".join(traceback.format_exception(exc)))
+            _log.error("robolab arm runner: internal error: %s", exc)
+            with self._cond:
+                self._playing = False
+                self._failure = f"internal error: {exc} (please report it)"
+            self._state_changed()
+        with self._cond:
+            self._busy = False
+            self._frames += 1
+            if self._track is not None:
+                self._t_shown = self._t_base + self._b * self._track.dt
+            self._cond.notify_all()
+            self._ticking = self._playing
+            if self._closed:
+                return None, True
+            if self._playing:
+                return self._deadline, False
+            if self._refresh or self._pending_plan is not None or self._pending_reset:
+                return time.monotonic(), False
+            return None, False
 
     def _stop(self, failure: str) -> None:
-        """Stop the animation and show ``failure`` (called on the runner's thread)."""
+        """Stop the animation and show ``failure`` (called in a tick)."""
         with self._cond:
             self._failure = failure
             self._playing = False
         self._state_changed()
 
-    def _new_sim(self, plan: ArmPlan, theta: np.ndarray, v: np.ndarray | None) -> None:
-        from ..arm import Simulator
+    def _new_track(
+        self, plan: ArmPlan, theta: np.ndarray, v: np.ndarray | None, replayable: bool
+    ) -> None:
+        from ..arm import Simulator, ee_path
 
         ref = build_reference(plan, theta, 0.0)
-        self._sim = Simulator(
+        sim = Simulator(
             plan.robot,
             plan.controller,
             ref,
@@ -381,38 +467,82 @@ class ArmRunner:
             theta0=theta,
             v0=v,
         )
-        self._labels = error_labels(plan.kind, self._sim.law.labels)
-        # Design notes of the law are shown with the preview; ticks carry run events only.
-        self._law_warnings = set(self._sim.law.warnings)
-        from ..arm import ee_path
+        desired = ee_path(plan.robot, ref, np.linspace(0.0, plan.move_time, 60))
+        self._track = _Track(sim, plan, desired, replayable)
+        self._b = 0
+        self._use_track()
 
-        self._desired = ee_path(plan.robot, ref, np.linspace(0.0, plan.move_time, 60))
+    def _use_track(self) -> None:
+        tr = self._track
+        assert tr is not None
+        self._labels = error_labels(tr.plan.kind, tr.sim.law.labels)
+        # Design notes of the law are shown with the preview; ticks carry run events only.
+        self._law_warnings = set(tr.sim.law.warnings)
+        self._desired = tr.desired
+
+    def _replay(self, plan: ArmPlan) -> bool:
+        """Rewind the track to its start when it holds this motion from home (Reset)."""
+        tr = self._track
+        if tr is None or not tr.replayable or not _same_motion(tr.plan, plan):
+            return False
+        if not np.array_equal(tr.plan.start, plan.start):
+            return False
+        tr.rewind()
+        self._b = 0
+        self._use_track()
+        return True
+
+    def _adopt(self, plan: ArmPlan, run: Any, sim: Any) -> None:
+        tr, b = self._track, self._b
+        if tr is None or not tr.replayable or not _same_motion(tr.plan, plan):
+            return
+        n = len(run)
+        if not np.array_equal(tr.plan.start, plan.start) or n <= b or n < tr.end:
+            return
+        if round(sim.t / sim.dt) != n or sim.dt != tr.dt:
+            return
+        # The same simulation repeats the samples shown so far; refuse any other run.
+        q_b = tr.state(b)[0]
+        if not np.array_equal(run.q[b], q_b) or not sim.claim():
+            return
+        new = _Track(sim, tr.plan, tr.desired, replayable=True)
+        new._append(run)
+        new.release(b)  # the warnings up to the sample shown were shown already
+        self._track = new
 
     def _step(
-        self, plan: ArmPlan | None, reset: bool, playing: bool, elapsed: float, carry: float
+        self,
+        plan: ArmPlan | None,
+        reset: bool,
+        playing: bool,
+        elapsed: float,
+        carry: float,
+        adopt: tuple[ArmPlan, Any, Any] | None = None,
     ) -> tuple[Tick | None, float]:
         chart_changed = False
         if plan is not None:
             old = self._plan
             self._plan = plan
-            if self._sim is None or old is None or old.robot is not plan.robot or reset:
+            if self._track is None or old is None or old.robot is not plan.robot or reset:
                 reset = True
             elif not self._failure:
                 if _same_motion(old, plan):
                     pass  # only the playback speed changed
                 else:
-                    st, t_old = self._sim.state, self._sim.t
+                    shown, b = self._track, self._b
+                    q, qd = shown.state(b)
                     try:
-                        self._new_sim(plan, st.q, st.qd)
+                        self._new_track(plan, q, qd, replayable=False)
                     except RobolabError as exc:
                         # the law is designed again at the current configuration (independent
                         # joint gains from D_ii(theta)); if that fails, say so and stop
                         self._stop(f"cannot continue from this configuration: {exc}")
                     else:
-                        self._t_base += t_old
+                        self._t_base += b * shown.dt
         if reset and self._plan is not None:
             self._t_base = 0.0
-            self._new_sim(self._plan, self._plan.start.copy(), None)
+            if not self._replay(self._plan):
+                self._new_track(self._plan, self._plan.start.copy(), None, replayable=True)
             with self._cond:
                 had_failure = bool(self._failure)
                 self._failure = ""
@@ -421,34 +551,44 @@ class ArmRunner:
             chart_changed = True
             if had_failure:
                 self._state_changed()
-        if self._sim is None or self._plan is None:
+        if adopt is not None:
+            self._adopt(*adopt)
+        tr = self._track
+        if tr is None or self._plan is None:
             return None, 0.0
-        sim = self._sim
         plan_now = self._plan
         new_carry = carry
         failure = ""
         if playing and not self._failure:
-            want = elapsed * plan_now.speed / sim.dt + carry
+            want = elapsed * plan_now.speed / tr.dt + carry
             n = int(min(max(want, 0.0), MAX_STEPS_PER_TICK))
             new_carry = min(want - n, 1.0) if n < MAX_STEPS_PER_TICK else 0.0
             if n > 0:
-                chunk = sim.step(n)
-                with self._cond:
-                    self._fresh = False
-                self._pending_warnings += [w for w in chunk.warnings if w not in self._law_warnings]
-                self._record(chunk, plan_now.robot)
-                chart_changed = True
-                if chunk.failure is not None:
-                    failure = str(chunk.failure)
+                a = self._b
+                b = tr.reach(a + n)
+                if b > a:
+                    with self._cond:
+                        self._fresh = False
+                    self._b = b
+                    self._pending_warnings += [
+                        w for w in tr.release(b) if w not in self._law_warnings
+                    ]
+                    self._record(tr, a, b, plan_now.robot)
+                    chart_changed = True
+                if tr.failed_at(b):
+                    failure = str(tr.sim.failure)
                     self._stop(failure)
-        st = sim.state
+        b = self._b
+        theta, _qd = tr.state(b)
+        error, manip = tr.readout(b)
+        tr.forget_before(b)
         thr = plan_now.robot.info.singularity_warning
         self._ticks_since_inertia += 1
         readout_due = self._ticks_since_inertia >= READOUT_EVERY or reset or plan is not None
-        if st.manipulability is not None:
-            w = float(st.manipulability)  # the Cartesian law computes it every step anyway
+        if manip is not None:
+            w = manip  # the Cartesian law computes it every step anyway
         elif readout_due or not playing or not math.isfinite(self._w):
-            w = float(manipulability_along(plan_now.robot, st.q[None])[0])
+            w = float(manipulability_along(plan_now.robot, theta[None])[0])
         else:
             w = self._w  # joint-space control: refreshed with the readouts (an SVD each)
         self._w = w
@@ -457,8 +597,8 @@ class ArmRunner:
             from ..arm import effective_inertia
 
             self._ticks_since_inertia = 0
-            if np.all(np.isfinite(st.q)):
-                inertia = effective_inertia(plan_now.robot, st.q, plan_now.drives)
+            if np.all(np.isfinite(theta)):
+                inertia = effective_inertia(plan_now.robot, theta, plan_now.drives)
         warnings = tuple(self._pending_warnings)
         self._pending_warnings = []
         desired, self._desired = self._desired, None
@@ -470,9 +610,9 @@ class ArmRunner:
         send_trail = still or (chart_changed and self._tick_no % TRAIL_EVERY_TICKS == 0)
         chart = self._chart() if send_chart and not self.fresh else None
         tick = Tick(
-            t=self._t_base + sim.t,
-            theta=st.q,
-            error=st.error,
+            t=self._t_base + b * tr.dt,
+            theta=theta,
+            error=error,
             manipulability=w,
             near_singular=w < thr,
             playing=self.playing,
@@ -486,17 +626,13 @@ class ArmRunner:
         )
         return tick, new_carry
 
-    def _record(self, chunk: Any, robot: Robot) -> None:
-        n = len(chunk)
-        if n == 0:
-            return
-        t0 = self._t_base
-        k0 = round(float(chunk.t[0]) / chunk.dt)
+    def _record(self, tr: _Track, a: int, b: int, robot: Robot) -> None:
+        """Chart and trail samples of the steps a..b-1 just shown."""
+        dt, t0 = tr.dt, self._t_base
         # Keep samples on a fixed grid (every PLOT_EVERY-th simulation step).
-        first = (-k0) % PLOT_EVERY
-        for i in range(first, n, PLOT_EVERY):
-            self._chart_t.append(t0 + float(chunk.t[i]))
-            self._chart_e.append(np.asarray(chunk.errors[i], dtype=float))
+        for k in range(a + (-a) % PLOT_EVERY, b, PLOT_EVERY):
+            self._chart_t.append(t0 + k * dt)
+            self._chart_e.append(tr.errors(k))
         cut = self._chart_t[-1] - PLOT_WINDOW if self._chart_t else 0.0
         drop = 0
         while drop < len(self._chart_t) and self._chart_t[drop] < cut:
@@ -504,11 +640,12 @@ class ArmRunner:
         if drop:
             del self._chart_t[:drop]
             del self._chart_e[:drop]
-        first = (-k0) % TRAIL_EVERY
-        if first < n:
-            for i in range(first, n, TRAIL_EVERY):
-                if np.all(np.isfinite(chunk.q[i])):
-                    self._trail.append(ee_pose_of(robot, chunk.q[i])[0])
+        first = a + (-a) % TRAIL_EVERY
+        if first < b:
+            for k in range(first, b, TRAIL_EVERY):
+                q = tr.q(k)
+                if np.all(np.isfinite(q)):
+                    self._trail.append(ee_pose_of(robot, q)[0])
             from .scene import TRAIL_POINTS
 
             if len(self._trail) > TRAIL_POINTS:
@@ -522,6 +659,304 @@ class ArmRunner:
         if E.ndim != 2:
             return None
         return chart_columns(t, E)
+
+
+class _Finished:
+    """A runner's end, joinable like a thread."""
+
+    def __init__(self, event: threading.Event) -> None:
+        self._event = event
+
+    def join(self, timeout: float | None = None) -> None:
+        """Wait until the runner is closed and its last tick is over (or ``timeout`` s)."""
+        self._event.wait(timeout)
+
+    def is_alive(self) -> bool:
+        """Whether the runner still ticks."""
+        return not self._event.is_set()
+
+
+class _Ticker:
+    """The threads that tick every arm of the process (see the module docstring).
+
+    A queue of (due time, runner) ordered by time; each runner is in it at most once
+    (``runner._sched``: "parked" waiting for a request, "queued", "running" in one thread,
+    "done" once closed). A request while a runner is queued moves it earlier; while it runs,
+    it is queued again at once after its tick (``_rewake``). All of that state is guarded by
+    this object's lock, which is never held while a tick runs (ticks take their runner's
+    own lock, request methods release theirs before waking the ticker).
+    """
+
+    def __init__(self) -> None:
+        self._empty()
+
+    def _empty(self) -> None:
+        self._cond = threading.Condition()
+        self._queue: list[tuple[float, int, int, ArmRunner]] = []
+        self._seq = itertools.count()
+        self._threads = 0
+        self._idle = 0
+        self._names = itertools.count(1)
+
+    @property
+    def threads(self) -> int:
+        """Ticker threads running now."""
+        with self._cond:
+            return self._threads
+
+    def wake(self, runner: ArmRunner) -> None:
+        """Tick ``runner`` as soon as possible (a request arrived)."""
+        with self._cond:
+            if runner._sched == "running":
+                runner._rewake = True
+            elif runner._sched != "done":
+                self._push(runner, time.monotonic())
+
+    def cancel(self, runner: ArmRunner) -> bool:
+        """Take a closed runner off the queue; False while a thread still ticks it (that
+        tick ends it), and when called from that very tick."""
+        with self._cond:
+            if runner._sched == "running":
+                return False
+            runner._sched = "done"
+            runner._token += 1  # its queue entry, if any, is stale now
+            runner._finished.set()
+            return True
+
+    def _push(self, runner: ArmRunner, when: float) -> None:
+        # Called with self._cond held.
+        if runner._sched == "queued" and runner._due <= when:
+            return
+        runner._token += 1
+        runner._sched = "queued"
+        runner._due = when
+        q = self._queue
+        head = q[0][0] if q else math.inf
+        heapq.heappush(q, (when, next(self._seq), runner._token, runner))
+        if self._threads < TICKER_THREADS:
+            self._start_thread()
+        if when < head:
+            self._cond.notify_all()  # the idle threads wait for a later head
+
+    def _start_thread(self) -> None:
+        # Called with self._cond held. Thread k (0, 1, ...) takes a due tick only once it is
+        # k * TICKER_STANDBY late: normally thread 0 runs every tick (one thread, no convoy);
+        # the others stand by for when it is held by a slow tick.
+        rank = self._threads
+        self._threads += 1
+        th = threading.Thread(
+            target=self._work,
+            args=(rank,),
+            name=f"robolab-arm-ticker-{next(self._names)}",
+            daemon=True,
+        )
+        th.start()
+
+    def _next(self, rank: int) -> ArmRunner | None:
+        """Wait for the next due runner (None: this extra thread idled long enough)."""
+        q = self._queue
+        delay = rank * TICKER_STANDBY
+        with self._cond:
+            self._idle += 1
+            try:
+                while True:
+                    while q and q[0][2] != q[0][3]._token:
+                        heapq.heappop(q)  # stale: moved earlier, or cancelled
+                    now = time.monotonic()
+                    if q and q[0][0] + delay <= now:
+                        break
+                    timeout = q[0][0] + delay - now if q else TICKER_IDLE_EXIT
+                    if (
+                        not self._cond.wait(timeout)
+                        and not q
+                        and rank >= TICKER_THREADS
+                        and rank == self._threads - 1
+                    ):
+                        self._threads -= 1  # the newest extra thread ends first
+                        return None
+                when, _seq, _token, runner = heapq.heappop(q)
+            finally:
+                self._idle -= 1
+            runner._sched = "running"
+            runner._rewake = False
+            # Every thread busy and this tick a frame late beyond this thread's standby: slow
+            # ticks hold the others (or the machine is overloaded); one more thread stands by.
+            late = now - when - delay
+            if late > 1.0 / FPS and self._idle == 0 and self._threads < TICKER_MAX_THREADS:
+                self._start_thread()
+            return runner
+
+    def _work(self, rank: int) -> None:
+        while True:
+            runner = self._next(rank)
+            if runner is None:
+                return
+            due: float | None
+            runner._tick_thread = threading.get_ident()
+            try:
+                due, closed = runner._tick()
+            except Exception as exc:  # a bug in _tick itself: keep the thread alive
+                _log.error("robolab arm ticker: %s: %s", runner.name, exc)
+                due, closed = None, False
+            runner._tick_thread = 0
+            with self._cond:
+                if closed:
+                    runner._sched = "done"
+                    runner._finished.set()
+                    continue
+                if runner._rewake:
+                    due = time.monotonic() if due is None else min(due, time.monotonic())
+                runner._sched = "parked"
+                if due is not None:
+                    self._push(runner, due)
+
+    def _after_fork(self) -> None:
+        # A forked child has none of the parent's threads: start from an empty ticker.
+        self._empty()
+
+
+_TICKER = _Ticker()
+os.register_at_fork(after_in_child=_TICKER._after_fork)
+
+
+class _Track:
+    """The samples of one simulator, from a little behind to a little ahead of the frame shown.
+
+    Step k of the simulator is the state at t = k dt (sample k of its chunks); the simulator
+    itself stands at step :attr:`end` (the first step not recorded yet). Each row keeps
+    ``[theta, theta', error, manipulability]`` of a sample: what a frame showing that step
+    needs (the pose, the error and manipulability of the step before it, as
+    ``Simulator.state`` gives them). Used in the runner's ticks only.
+    """
+
+    def __init__(self, sim: Any, plan: ArmPlan, desired: np.ndarray, replayable: bool) -> None:
+        self.sim = sim
+        """The simulator (one user: the runner's ticks)."""
+        self.plan = plan
+        """The plan simulated."""
+        self.desired = desired
+        """The planned end-effector path [m] (60 points)."""
+        self.replayable = replayable
+        """Every sample from step 0 is kept (a run from the plan's start): Reset replays."""
+        self.dt: float = sim.dt
+        self.end = 0
+        self._nv = plan.robot.nv
+        self._m = len(sim.law.labels)
+        self._blocks: list[np.ndarray] = []
+        self._starts: list[int] = []  # step of each block's first row
+        self._bytes = 0
+        self._warnings: list[tuple[int, str]] = []  # (step of the event, text), run order
+        self._released = 0  # warnings[:released] have been shown (they are in step order)
+
+    # -- simulation ---------------------------------------------------------------------
+
+    def reach(self, b: int) -> int:
+        """Simulate until step ``b`` is recorded (its row exists) and return ``b``; less when
+        the run diverged before it (then the simulator's last step, :attr:`end`)."""
+        sim = self.sim
+        while self.end <= b and sim.failure is None:
+            chunk = sim.step(max(b + 1 - self.end, AHEAD_STEPS))
+            self._append(chunk)
+            if len(chunk) == 0:
+                break
+        return min(b, self.end)
+
+    def _append(self, chunk: Any) -> None:
+        n, nv, m = len(chunk), self._nv, self._m
+        k0 = self.end
+        # The warnings of a chunk come in step order within each kind; keep the run's order
+        # but release by step (a stable sort keeps the simulator's order per step).
+        self._warnings += sorted(
+            zip(chunk.warning_steps, chunk.warnings, strict=True), key=lambda sw: sw[0]
+        )
+        if n == 0:
+            return
+        rows = np.empty((n, 2 * nv + m + 1))
+        rows[:, :nv] = chunk.q
+        rows[:, nv : 2 * nv] = chunk.qd
+        rows[:, 2 * nv : 2 * nv + m] = chunk.errors
+        rows[:, -1] = chunk.manipulability if chunk.manipulability is not None else np.nan
+        self._blocks.append(rows)
+        self._starts.append(k0)
+        self.end = k0 + n
+        self._bytes += rows.nbytes
+        if self.replayable and self._bytes > REPLAY_BYTES:
+            self.replayable = False  # too long to keep: Reset simulates it again
+
+    def failed_at(self, b: int) -> bool:
+        """Whether the run diverged and step ``b`` is its last one."""
+        return self.sim.failure is not None and b >= self.end
+
+    # -- samples ------------------------------------------------------------------------
+
+    def _row(self, k: int) -> np.ndarray:
+        starts = self._starts
+        i = bisect.bisect_right(starts, k) - 1
+        return self._blocks[i][k - starts[i]]
+
+    def q(self, k: int) -> np.ndarray:
+        """theta at step k (recorded) [rad or m]."""
+        return self._row(k)[: self._nv]
+
+    def errors(self, k: int) -> np.ndarray:
+        """The tracking error at step k (recorded), a copy."""
+        nv = self._nv
+        return self._row(k)[2 * nv : 2 * nv + self._m].copy()
+
+    def state(self, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """(theta, theta') at step ``b``, copies: a recorded row, or the simulator's state
+        when it stands there (before its first step, or where it diverged)."""
+        if b < self.end:
+            row = self._row(b)
+            nv = self._nv
+            return row[:nv].copy(), row[nv : 2 * nv].copy()
+        st = self.sim.state
+        return st.q, st.qd
+
+    def readout(self, b: int) -> tuple[np.ndarray, float | None]:
+        """(error, manipulability) a frame at step ``b`` shows: those of the step before,
+        as ``Simulator.state`` gives them (zeros and None before the first step)."""
+        if b == 0:
+            return np.zeros(self._m), None
+        row = self._row(b - 1)
+        nv = self._nv
+        w = float(row[-1])
+        return row[2 * nv : 2 * nv + self._m].copy(), (None if math.isnan(w) else w)
+
+    def release(self, b: int) -> list[str]:
+        """Warnings whose event lies before step ``b`` and were not released yet."""
+        ws, i = self._warnings, self._released
+        out = []
+        while i < len(ws) and ws[i][0] < b:
+            out.append(ws[i][1])
+            i += 1
+        self._released = i
+        return out
+
+    def forget_before(self, b: int) -> None:
+        """Drop blocks that end before step b - 1 (unless kept for a replay)."""
+        if self.replayable:
+            return
+        starts, blocks = self._starts, self._blocks
+        drop = 0
+        while drop + 1 < len(starts) and starts[drop + 1] <= b - 1:
+            drop += 1
+        if drop:
+            self._bytes -= sum(x.nbytes for x in blocks[:drop])
+            del starts[:drop], blocks[:drop]
+        if self._released:
+            del self._warnings[: self._released]
+            self._released = 0
+
+    def rewind(self) -> None:
+        """Back to step 0 (Reset of a replayable run): warnings are released again."""
+        self._released = 0
+
+
+def _next_frame(now: float) -> float:
+    """The first frame time after ``now`` on the grid k / FPS [monotonic s] (a tick that
+    runs a hair after its grid time, as a ticker thread wakes, does not count as early)."""
+    return (math.floor(now * FPS + 1e-6) + 1) / FPS
 
 
 def _same_motion(a: ArmPlan, b: ArmPlan) -> bool:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -47,6 +48,7 @@ _MAX_STEPS = 2_000_000
 _umath = getattr(getattr(np, "_core", None), "umath", None)
 _clip: Callable[..., np.ndarray] = getattr(_umath, "clip", None) or np.clip
 _CHECK_EVERY = 16  # divergence check interval [steps]; NaN persists, so nothing is missed
+_CLAIM_LOCK = threading.Lock()  # Simulator.claim is test-and-set across threads
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,10 @@ class Trajectory:
     """Desired end-effector rotation (Cartesian references; else None), shape (n, 3, 3)."""
     robot: Robot | None = field(default=None, repr=False, compare=False)
     """The robot simulated (used for the lazy end-effector fields)."""
+    warning_steps: tuple[int, ...] = field(default=(), repr=False)
+    """Step index k (at t = k dt) of each of :attr:`warnings`: the sample where its event
+    first occurred; design notes carry the chunk's first step. A live animation that runs
+    ahead of what it shows releases each warning when it shows that step."""
 
     @property
     def ok(self) -> bool:
@@ -246,6 +252,8 @@ class Simulator:
         self._v = self._x[nv:]
         self._pq = self._q if not robot.has_continuous else np.zeros(robot.model.nq)
         self._warned: set[str] = set()
+        self._buf_cache: tuple | None = None  # (law, M, buffer views, G, limits) of _buffers
+        self._claimed = False
         self._init_theta = theta0
         self._init_v = v0
         self.reset(theta0, v0)
@@ -280,6 +288,21 @@ class Simulator:
                 f"the reference has {reference.nv} joints but {robot.name!r} has {robot.nv} "
                 f"({', '.join(robot.joint_names)})"
             )
+
+    # -- ownership ------------------------------------------------------------------------
+
+    def claim(self) -> bool:
+        """Take this simulator over: True for the first caller only.
+
+        A simulator is not thread-safe; code that hands one to another thread (e.g. a
+        preview's run handed to the live animation) lets the receiver claim it, so two
+        receivers of the same object can never both step it.
+        """
+        with _CLAIM_LOCK:
+            if self._claimed:
+                return False
+            self._claimed = True
+            return True
 
     # -- properties -----------------------------------------------------------------------
 
@@ -523,7 +546,8 @@ class Simulator:
         saturated = self._saturation(U, qd)
         new = self._pending
         self._pending = []
-        new += self._event_warnings(t, q, saturated, manip)
+        steps = [k0] * len(new)
+        new += self._event_warnings(t, q, saturated, manip, steps)
         if msg is not None:
             self._failure = SimulationError(msg)
         if done:
@@ -551,6 +575,7 @@ class Simulator:
             p_des=p_des,
             R_des=R_des,
             robot=robot,
+            warning_steps=tuple(steps),
         )
 
     def _empty_chunk(self) -> Trajectory:
@@ -588,12 +613,16 @@ class Simulator:
             raw = self._tpv * np.clip(U, -self._vlim, self._vlim) - self._bemf * qd
         return np.abs(raw) > self._lim
 
-    def _warn_once(self, key: str, text: str, out: list[str]) -> None:
+    def _warn_once(
+        self, key: str, text: str, out: list[str], steps: list[int], t: np.ndarray, i: int
+    ) -> None:
         if key not in self._warned:
             self._warned.add(key)
             out.append(text)
+            steps.append(round(float(t[i]) / self._dt))
 
-    def _event_warnings(self, t, q, saturated, manip) -> list[str]:
+    def _event_warnings(self, t, q, saturated, manip, steps: list[int]) -> list[str]:
+        # Appends the step index of each warning's event to ``steps``.
         robot = self._robot
         out: list[str] = []
         if t.size == 0:
@@ -610,6 +639,9 @@ class Simulator:
                     f"t = {t[i]:.3f} s: the torque is clipped, so the error dynamics no longer "
                     "hold",
                     out,
+                    steps,
+                    t,
+                    i,
                 )
             lo, hi = robot.lower[j], robot.upper[j]
             outside = (q[:, j] < lo - 1e-9) | (q[:, j] > hi + 1e-9)
@@ -620,6 +652,9 @@ class Simulator:
                     f"joint {name!r} left its limits [{lo:.4g}, {hi:.4g}] {lu} at "
                     f"t = {t[i]:.3f} s (the simulation does not stop it)",
                     out,
+                    steps,
+                    t,
+                    i,
                 )
         if manip is not None and manip.size:
             law = self._law
@@ -633,6 +668,9 @@ class Simulator:
                     f"t = {t[i]:.3f} s: manipulability {manip[i]:.3g} is below {thr:g}: the arm "
                     "is approaching a singular configuration (the Jacobian is losing rank)",
                     out,
+                    steps,
+                    t,
+                    i,
                 )
             elif "sing" in self._warned and manip[-1] > 2 * thr:
                 self._warned.discard("sing")  # away from it again: warn on the next approach
@@ -677,7 +715,14 @@ class Simulator:
         # and the effort limits shifted by it, lo' = -limit - f', hi' = limit - f' (so
         # clip(r + f, -limit, limit) - f = clip(r, lo, hi) is a single call). One row copy
         # records the whole sample. Fewer numpy calls per step: this loop is what the benchmark
-        # measures.
+        # measures. The matrix and buffers depend only on the law (its G), the drives and dt:
+        # they are built once per law and reused by every chunk (a live arm steps ~30
+        # chunks a second); only the first buffer is re-initialised from the state.
+        cached = self._buf_cache
+        if cached is not None and cached[0] is self._law:
+            _, M, views, Gc, lim0 = cached
+            self._init_buffer(views[0][0], Gc, lim0)
+            return M, views
         nv = self._robot.nv
         dt = self._dt
         eye = np.eye(nv)
@@ -697,12 +742,8 @@ class Simulator:
         zs = (np.zeros(8 * nv + 1), np.zeros(8 * nv + 1))
         for z in zs:
             z[-1] = 1.0
-        z0 = zs[0]
-        z0[: 2 * nv] = self._x
-        z0[2 * nv : 3 * nv] = G @ self._x
-        z0[3 * nv : 4 * nv] = self._Bp * self._v
-        z0[4 * nv : 5 * nv] = -lim[:, 0] - self._Bp * self._v
-        z0[5 * nv : 6 * nv] = lim[:, 0] - self._Bp * self._v
+        lim0 = lim[:, 0]
+        self._init_buffer(zs[0], G, lim0)
         conv = self._robot.has_continuous
         views = []
         for z in zs:
@@ -723,7 +764,17 @@ class Simulator:
                     self._pq if conv else q,
                 )
             )
+        self._buf_cache = (self._law, M, views, G, lim0)
         return M, views
+
+    def _init_buffer(self, z0: np.ndarray, G: np.ndarray, lim: np.ndarray) -> None:
+        # z0 = [theta; v; G x; B v; -limit - B v; limit - B v; (a, u: written per step); 1]
+        nv = self._robot.nv
+        z0[: 2 * nv] = self._x
+        z0[2 * nv : 3 * nv] = G @ self._x
+        z0[3 * nv : 4 * nv] = self._Bp * self._v
+        z0[4 * nv : 5 * nv] = -lim - self._Bp * self._v
+        z0[5 * nv : 6 * nv] = lim - self._Bp * self._v
 
     def _finish_euler(self, views, cur, n, done, msg, integrate_last):
         if not integrate_last and msg is None:

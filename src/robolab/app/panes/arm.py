@@ -8,9 +8,11 @@ and runs the student's live 1 kHz simulation (:class:`robolab.app.arm_runner.Arm
 Two threads meet here. The session's worker computes the arm's plan and preview; as soon as
 the plan exists (:meth:`ArmPane.early`, before the preview's hundreds of milliseconds) it is
 submitted to the runner, so the live arm follows a target at once; the worker then pushes
-the readouts and the preview (:meth:`ArmPane.push`). The runner thread pushes animation
-frames (:meth:`ArmPane.push_tick`) and never takes the session's value lock: the worker may
-hold it while a robot switch closes this runner, and ``close`` joins the runner's thread.
+the readouts and the preview (:meth:`ArmPane.push`). The runner's ticks (on the arm ticker's
+threads, shared by every session of the process) push animation frames
+(:meth:`ArmPane.push_tick`) and never take the session's value lock: the worker may hold it
+while a robot switch closes this runner, and ``close`` waits for the runner's last tick (a
+push_tick that blocked would also hold a ticker thread the other sessions' arms share).
 The tracking-error chart is drawn by both, under the pane's chart lock.
 """
 
@@ -392,10 +394,10 @@ class ArmPane:
             else:
                 set_uplot(ap.chart, tuple(np.asarray(a, dtype=float) for a in data))
 
-    # -- live arm (the runner's thread) ---------------------------------------------------
+    # -- live arm (the runner's ticks) ----------------------------------------------------
 
     def push_tick(self, tick: Tick) -> None:
-        """Show one animation frame of the live simulation (called on the runner's thread).
+        """Show one animation frame of the live simulation (called in the runner's tick).
 
         Never takes the session's value lock (see the module docstring).
         """
