@@ -91,3 +91,28 @@ def test_install_wraps_once_and_refuses_a_gui_without_an_executor() -> None:
     assert not isinstance(gui._thread_executor.pool, callbacks.InlineCallbacks)
     assert not callbacks.install(object())
     gui._thread_executor.pool.shutdown()
+
+
+def test_set_wxyz_sends_what_the_setter_sends() -> None:
+    """set_wxyz leaves the node and the queued message as viser's wxyz setter does."""
+    import viser
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        a = server.scene.add_frame("/a")
+        b = server.scene.add_frame("/b")
+        sent: list = []
+        real = server.scene._queue_scene_message
+        server.scene._queue_scene_message = lambda m: (sent.append(m), real(m))  # type: ignore[method-assign]
+        q = (0.5, 0.5, -0.5, 0.5)
+        a.wxyz = q
+        from robolab.app.send import set_wxyz
+
+        set_wxyz(b, np.array(q))
+        assert np.array_equal(a.wxyz, b.wxyz)
+        assert [type(m).__name__ for m in sent] == ["SetOrientationMessage"] * 2
+        assert sent[0].wxyz == sent[1].wxyz == q and sent[1].name == "/b"
+        with pytest.raises(ValueError, match="Expected vector of length 4, but got 3"):
+            set_wxyz(b, (1.0, 0.0, 0.0))
+    finally:
+        server.stop()

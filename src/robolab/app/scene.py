@@ -29,6 +29,7 @@ import numpy as np
 
 from ..arm import R_to_quat
 from ..errors import RobotError
+from .send import set_wxyz
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -142,7 +143,7 @@ class _JointPoser:
             if prismatic:
                 frame.position = origin[:3, 3] + origin[:3, :3] @ (axis * q)
             else:
-                frame.wxyz = R_to_quat(origin[:3, :3] @ _axis_rotation(axis, q))
+                set_wxyz(frame, R_to_quat(origin[:3, :3] @ _axis_rotation(axis, q)))
             sent += 1
         return sent
 

@@ -5,7 +5,8 @@ sample, sent raw and uncompressed); :func:`set_uplot` sends the compact form of
 :mod:`robolab.app.wire` (float32 arrays, lists with None for gaps) as it is. It sets the
 handle's stored props and queues the same ``GuiUpdateMessage`` the setter would, so the
 handle reads back what the browser got; :func:`rebuild_uplot` replaces a chart whose series,
-axes or padding change (see its docstring for the client race it avoids). Checked against
+axes or padding change (see its docstring for the client race it avoids); :func:`set_wxyz`
+turns a scene node without the setter's closeness test. Checked against
 viser 1.1.1 (pinned <1.2).
 """
 
@@ -19,7 +20,7 @@ from .widgets import empty_plot
 
 _encode = msgspec.msgpack.Encoder().encode
 
-__all__ = ["packed", "rebuild_uplot", "set_if_changed", "set_uplot"]
+__all__ = ["packed", "rebuild_uplot", "set_if_changed", "set_uplot", "set_wxyz"]
 
 
 def set_uplot(handle: Any, data: tuple[Any, ...]) -> None:
@@ -91,3 +92,19 @@ def rebuild_uplot(handle: Any, data: tuple[Any, ...], **props: Any) -> Any:
     handle.remove()
     set_uplot(new, data)
     return new
+
+
+def set_wxyz(handle: Any, wxyz: Any) -> None:
+    """Turn a scene node to the unit quaternion ``wxyz`` (w, x, y, z), as its ``wxyz`` setter
+    would, without the setter's ``np.allclose`` against the pose it holds (~15 us, per
+    joint and frame of every playing arm): the caller sends only joints that moved."""
+    from viser import _messages
+
+    impl = handle._impl
+    if impl.removed:
+        return
+    value = tuple(float(x) for x in wxyz)
+    if len(value) != 4:
+        raise ValueError(f"Expected vector of length 4, but got {len(value)} instead")
+    impl.wxyz[:] = value
+    impl.api._queue_scene_message(_messages.SetOrientationMessage(impl.name, value))
