@@ -41,6 +41,7 @@ from .response import (
     loop_model,
     loop_polys,
     modal_coefficients,
+    modal_eval_grids,
     modal_eval_quiet,
     modal_exact,
     peak_of,
@@ -263,12 +264,21 @@ def _analyze(
             return None
         return modal_exact(modes, k)
 
+    # the disturbance on its own grid: sampled with the first step response (one pass over
+    # the modes for both grids) unless the step's grid is redone
+    dist_rows: list[np.ndarray] = []
+
     def responses(tf: float, with_dist: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t, values y, e, [yd], derivatives) on a grid to tf."""
         t = _grid(tf, n)
         k = 3 if with_dist else 2
         if modes is not None:
-            rows = modal_eval_quiet(modes, slice(0, k), t)
+            if with_dist or dist_rows:
+                rows = modal_eval_quiet(modes, slice(0, k), t)
+            else:
+                td = _grid(t_dist, n)
+                rows, rows_d = modal_eval_grids(modes, [(slice(0, k), t), (slice(2, 3), td)])
+                dist_rows[:] = [td, rows_d]
         else:
             loop = loop_model(model, gains)
             sim = simulate(loop, tf, n, ("ref", "dist") if with_dist else ("ref",))
@@ -326,11 +336,14 @@ def _analyze(
     if shared:
         td, yd, dyd = t, val[2], der[2]
     else:
-        td = _grid(t_dist, n)
-        if modes is not None:
-            rows_d = modal_eval_quiet(modes, slice(2, 3), td)
+        if dist_rows:
+            td, rows_d = dist_rows
         else:
-            rows_d = simulate(loop_model(model, gains), t_dist, n, ("dist",))[:2, :, 0]
+            td = _grid(t_dist, n)
+            if modes is not None:
+                rows_d = modal_eval_quiet(modes, slice(2, 3), td)
+            else:
+                rows_d = simulate(loop_model(model, gains), t_dist, n, ("dist",))[:2, :, 0]
         _finite("disturbance response", rows_d)
         yd, dyd = rows_d[0], rows_d[1]
     sign = 1.0 if _max(yd) >= -_min(yd) else -1.0

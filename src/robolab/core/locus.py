@@ -20,6 +20,7 @@ import cmath
 import itertools
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -551,8 +552,9 @@ def roots_t(at: np.ndarray, per_row: bool = False) -> np.ndarray:
 _POWERS: dict[int, np.ndarray] = {}
 
 
-def _scaled(at: np.ndarray, amax: list[float]) -> tuple[np.ndarray, float | None]:
-    """``at`` scaled by one power of two, s = 2^E x, for the row maxima ``amax``; and 2^E."""
+def _scale_exponent(amax: list[float]) -> int:
+    """E of the scaling s = 2^E x for monic rows whose coefficient i (of x^(d-1-i)) is at most
+    ``amax[i]`` in magnitude: the exponent of max_i amax_i^(1/(i+1)), a bound on the roots."""
     rs = 1.0
     first = True
     for i, m in enumerate(amax):
@@ -562,11 +564,38 @@ def _scaled(at: np.ndarray, amax: list[float]) -> tuple[np.ndarray, float | None
                 rs, first = r, False
     if not math.isfinite(rs):
         raise AnalysisError("the characteristic polynomial's coefficients are not finite")
-    e = math.frexp(rs)[1] if rs > 0 else 0
+    return math.frexp(rs)[1] if rs > 0 else 0
+
+
+def _scaled(at: np.ndarray, amax: list[float]) -> tuple[np.ndarray, float | None]:
+    """``at`` scaled by one power of two, s = 2^E x, for the row maxima ``amax``; and 2^E."""
+    e = _scale_exponent(amax)
     if e == 0:
         return at, None
     col = np.array([[math.ldexp(1.0, -e * k)] for k in range(1, len(amax) + 1)])
     return at * col, math.ldexp(1.0, e)
+
+
+def _scaled_rows(d_l: list[float], n_l: list[float], gains: np.ndarray) -> tuple[np.ndarray, int]:
+    """The rows d_i + k n_i of the increasing ``gains`` scaled as :func:`roots_t` scales them
+    (one E for the batch), and E.
+
+    The row maxima are taken from the end columns (k = 0 and k_max, the same float
+    operations as the array's): each row is monotone in k, and so is its rounding. roots_t
+    multiplies row i by 2^(-E i) after forming it; a power of two scales exactly, so scaling
+    d_i and n_i first gives the same floats (short of subnormals) without a pass over the
+    (d, n_gains) array.
+    """
+    k_end = float(gains[-1])
+    amax = [max(abs(d + nn * 0.0), abs(d + nn * k_end)) for d, nn in zip(d_l, n_l, strict=True)]
+    e = _scale_exponent(amax)
+    if e:
+        col = [math.ldexp(1.0, -e * k) for k in range(1, len(d_l) + 1)]
+        d_l = [c * f for c, f in zip(d_l, col, strict=True)]
+        n_l = [c * f for c, f in zip(n_l, col, strict=True)]
+    bt = np.multiply.outer(np.array(n_l), gains)
+    bt += np.array(d_l)[:, None]
+    return bt, e
 
 
 def _roots_scaled(bt: np.ndarray, scale_out: float | None) -> np.ndarray:
@@ -754,6 +783,17 @@ def _gain_at(num: Poly, den: Poly, s: complex) -> complex:
     return -dv / nv
 
 
+@lru_cache(maxsize=128)
+def _den_parts(den: Poly) -> tuple[tuple[complex, ...], Poly, tuple[Poly, Poly]]:
+    """What the locus reads of D(s) alone, memoised per D (the open-loop poles are the
+    plant's and the controller's, and the studio re-analyses one plant under changing gains):
+    the roots of D sorted by (Re, Im) (:func:`rootlist`), D' and the real polynomials
+    R, I with D(jw) = R(w) + j I(w) (:func:`_re_im`)."""
+    pl = rootlist(den)
+    pl.sort(key=lambda z: (z.real, z.imag))
+    return tuple(pl), pder(den), _re_im(den)
+
+
 def _real_positive(k: complex) -> bool:
     return math.isfinite(k.real) and k.real > 0.0 and abs(k.imag) <= 1e-6 * abs(k)
 
@@ -770,8 +810,9 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
     num, den = _trimmed(num), _trimmed(den)
     if not num:
         return []
-    q = padd(pmul(num, pder(den)), pmul(pder(num), den), -1.0)
-    pl = rootlist(den) if poles is None else [complex(p) for p in poles]
+    ol_poles, d1, _ = _den_parts(den)
+    q = padd(pmul(num, d1), pmul(pder(num), den), -1.0)
+    pl = ol_poles if poles is None else [complex(p) for p in poles]
     scale = max([1.0] + [abs(p) for p in pl])
     near = [(p, 1e-7 * (abs(p) + scale)) for p in pl]
     out: list[tuple[float, complex]] = []
@@ -822,12 +863,12 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     num, den = _trimmed(num), _trimmed(den)
     if not num:
         return []
-    dr, di = _re_im(den)
+    ol_poles, _, (dr, di) = _den_parts(den)
     nr, ni = _re_im(num)
     f = padd(pmul(di, nr), pmul(dr, ni), -1.0)
     if not f:
         return []
-    pl = rootlist(den) if poles is None else [complex(p) for p in poles]
+    pl = ol_poles if poles is None else [complex(p) for p in poles]
     scale = max([1.0] + [abs(p) for p in pl])
     # F is odd: F(w) = w G(w^2); G's coefficients are every other one of F / w
     deg = len(f) - 1
@@ -861,11 +902,16 @@ def asymptotes(num, den) -> Asymptotes | None:
     sum_p = -den[1] / den[0]
     sum_z = -num[1] / num[0] if m >= 1 else 0.0
     centroid = (sum_p - sum_z) / (n - m)
-    if num[0] / den[0] > 0:
-        angles = tuple((2 * q + 1) * math.pi / (n - m) for q in range(n - m))
-    else:
-        angles = tuple(2 * q * math.pi / (n - m) for q in range(n - m))
-    return Asymptotes(centroid=float(centroid), angles=angles)
+    return Asymptotes(centroid=float(centroid), angles=_angles(n - m, num[0] / den[0] > 0))
+
+
+@lru_cache(maxsize=64)
+def _angles(excess: int, positive: bool) -> tuple[float, ...]:
+    """Asymptote angles (2q + 1) pi / excess (0-degree locus: 2 q pi / excess), memoised (a
+    table per pole excess and sign)."""
+    if positive:
+        return tuple((2 * q + 1) * math.pi / excess for q in range(excess))
+    return tuple(2 * q * math.pi / excess for q in range(excess))
 
 
 # --------------------------------------------------------------------------------------------
@@ -874,6 +920,7 @@ def asymptotes(num, den) -> Asymptotes | None:
 
 _UNIT: dict[int, np.ndarray] = {}
 _CLUSTER: dict[int, np.ndarray] = {}
+_ZERO_ONE = np.array([0.0, 1.0])
 
 
 def _gain_grid(
@@ -908,16 +955,17 @@ def _gain_grid(
     np.exp(base, out=base)
     base *= k_lo
     base[-1] = k_max
-    g[n_base] = 0.0
-    g[n_base + 1] = 1.0
+    g[n_base : n_base + 2] = _ZERO_ONE
     o = n_base + 2
     for ks in special:
         np.multiply(cluster, ks, out=g[o : o + nc])
         o += nc
     g.sort()
-    # drop the cluster points beyond k_max (a tail, g being sorted) and duplicates (k = 1
+    # drop the cluster points beyond k_max (a tail, g being sorted; there is none unless a
+    # gain overflows, k_max being 3 times the largest special gain) and duplicates (k = 1
     # can be a special gain: P with K_p = 1/(4 K_m T_m))
-    g = g[: int(g.searchsorted(k_max, "right"))]
+    if not g.item(-1) <= k_max:
+        g = g[: int(g.searchsorted(k_max, "right"))]
     dup = g[1:] <= g[:-1]
     if np.logical_or.reduce(dup):
         g = g[np.concatenate(([True], ~dup))]
@@ -934,7 +982,7 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
     delta = 1e-3 * scale
     k_best = math.inf
     pl = [complex(p) for p in poles]
-    n_zero = sum(1 for p in pl if p == 0)
+    n_zero = pl.count(0j)
     if n_zero:
         d_m = abs(den[len(den) - 1 - n_zero])
         n_0 = abs(num[-1])
@@ -960,7 +1008,7 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
                 m += 1
         if m == 1:
             if d1 is None:
-                d1 = pder(den)
+                d1 = _den_parts(den)[1]
             d_m = abs(pval(d1, p))
         else:
             deriv = den
@@ -1041,9 +1089,12 @@ def root_locus_quiet(
             "the loop K(s) G(s) must have more poles than zeros for a root locus "
             f"(got {n} poles and {len(num) - 1} zeros)"
         )
-    pl = rootlist(den) if open_loop_poles is None else [complex(p) for p in open_loop_poles]
+    if open_loop_poles is None:
+        pl = list(_den_parts(den)[0])  # sorted by (Re, Im)
+    else:
+        pl = [complex(p) for p in open_loop_poles]
+        pl.sort(key=lambda z: (z.real, z.imag))
     zl = rootlist(num) if open_loop_zeros is None else [complex(z) for z in open_loop_zeros]
-    pl.sort(key=lambda z: (z.real, z.imag))
     poles = np.array(pl, dtype=complex)
     if not num:
         # no feedback at all: every gain leaves the poles where they are
@@ -1064,23 +1115,15 @@ def root_locus_quiet(
     gains, i1 = _gain_grid(
         n_gains, [k for k, _ in brk] + [k for k, _ in crs], _start_gain(num, den, pl, scale)
     )
-    # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0
+    # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0, and
+    # their roots as roots_t finds them (see _scaled_rows)
     inv = 1.0 / den[0]
     d_l = [c * inv for c in den[1:]]
     n_l = [0.0] * (n - len(num)) + [c * inv for c in num]
-    d_t = np.array(d_l)
-    n_t = np.array(n_l)
-    at = np.multiply.outer(n_t, gains)
-    at += d_t[:, None]
-    # roots_t(at), with the row maxima it scales by taken from the end columns (k = 0 and
-    # k_max, the same float operations as the array's): the gains increase and each row
-    # d_i + k n_i is monotone in k, and so is its rounding
-    k_end = float(gains[-1])
-    amax = [max(abs(d + nn * 0.0), abs(d + nn * k_end)) for d, nn in zip(d_l, n_l, strict=True)]
-    bt, scale_out = _scaled(at, amax)
+    bt, e = _scaled_rows(d_l, n_l, gains)
     rt = _roots_solve(bt)
-    if scale_out is not None:
-        rt *= scale_out
+    if e:
+        rt *= math.ldexp(1.0, e)
     rt[:, 0] = poles
     if design_roots is not None and len(design_roots) == n:
         rt[:, i1] = design_roots
@@ -1104,7 +1147,7 @@ def root_locus_quiet(
             new_k.append(lo + (hi - lo) * frac if lo == 0.0 else lo * (hi / lo) ** frac)
         if new_k:
             k_new = np.concatenate(new_k)
-            rt_new = roots_t(d_t[:, None] + n_t[:, None] * k_new[None, :])
+            rt_new = roots_t(np.array(d_l)[:, None] + np.array(n_l)[:, None] * k_new[None, :])
             gains = np.concatenate([gains, k_new])
             order = np.argsort(gains, kind="stable")
             gains = gains[order]

@@ -66,6 +66,7 @@ __all__ = [
     "loop_model",
     "modal_coefficients",
     "modal_eval",
+    "modal_eval_grids",
     "modal_eval_quiet",
     "modal_exact",
     "mode_amplitudes",
@@ -513,6 +514,12 @@ class Modes:
     scalar helpers read it instead of converting the array on every call)."""
     coeff_lists: tuple[tuple[complex, ...], ...] = ()
     """:attr:`coeffs` as Python complex numbers, one tuple per response (as ``pole_list``)."""
+    real_rows: np.ndarray | None = None
+    """The sums as real dot products (filled by :func:`modal_coefficients`), shape
+    (2 K, 2 M + 1) for K responses and M modes: row k holds Re c_km, -Im c_km per mode and
+    then final_k; row K + k the same for the derivative (c_km p_m, final 0). As
+    Re(c z) = Re c Re z - Im c Im z, a row times the rows Re e^(p_m t), Im e^(p_m t) of
+    every mode and then the constant 1 is final + Re sum_m c_m e^(p_m t)."""
 
     def _terms(self, k: int) -> tuple[Sequence[complex], Sequence[complex]]:
         """(poles, residues of response k) as Python complex numbers."""
@@ -565,23 +572,38 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
         dp.append(prod * 0.5 if (pairs_ok and p.imag > 0.0) else prod)
     rows = []
     finals = []
+    # the rows of Modes.real_rows: (Re, -Im) of c (values) and of c p (derivatives) per mode,
+    # then the final value (times the constant 1)
+    vals: list[list[float]] = []
+    ders: list[list[float]] = []
     for num in numerators:
         row = []
+        val: list[float] = []
+        der: list[float] = []
         for p, d in zip(kept, dp, strict=True):
             v = 0j
             for c in num:
                 v = v * p + c
-            row.append(v / d)
+            c_m = v / d
+            row.append(c_m)
+            cp = c_m * p
+            val += (c_m.real, -c_m.imag)
+            der += (cp.real, -cp.imag)
         rows.append(row)
-        finals.append(dc_gain(num, char))
-    coeffs = np.array(rows)
+        final = dc_gain(num, char)
+        finals.append(final)
+        val.append(final)
+        der.append(0.0)
+        vals.append(val)
+        ders.append(der)
     return Modes(
         poles=np.array(kept, dtype=complex),
-        coeffs=coeffs,
+        coeffs=np.array(rows, dtype=complex),
         finals=tuple(finals),
         pole_list=tuple(kept),
         # the array's values (a complex128 round trip of a Python complex is exact)
         coeff_lists=tuple(map(tuple, rows)),
+        real_rows=np.array(vals + ders),
     )
 
 
@@ -600,21 +622,68 @@ def modal_eval(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
 def modal_eval_quiet(modes: Modes, rows: slice, t: np.ndarray) -> np.ndarray:
     """:func:`modal_eval` for a caller that has already silenced numpy's floating-point
     warnings (``analyze()`` does, once for the whole analysis)."""
-    p = modes.poles
-    c = modes.coeffs[rows]
-    n = t.size
-    z = np.empty((p.size, n), dtype=complex)
+    return modal_eval_grids(modes, [(rows, t)])[0]
+
+
+def modal_eval_grids(modes: Modes, parts: Sequence[tuple[slice, np.ndarray]]) -> list[np.ndarray]:
+    """:func:`modal_eval_quiet` of each (rows, evenly spaced grid) of ``parts`` (grids of one
+    size), in one pass: the powers of every grid's e^(p h) in one cumulative product."""
+    pl = modes.pole_list or tuple(modes.poles.tolist())
+    m = len(pl)
+    g = len(parts)
+    n = parts[0][1].size
+    z = np.empty((g * m, n), dtype=complex)
     z[:, 0] = 1.0
-    z[:, 1:] = np.exp(p * (t[-1] / (n - 1)))[:, None]
+    w: list[complex] = []
+    for _, t in parts:
+        h = float(t[-1]) / (n - 1)
+        try:
+            w += [cmath.exp(p * h) for p in pl]
+        except (OverflowError, ValueError):  # a runaway mode: numpy's inf, caught by callers
+            w += np.exp(np.array(pl, dtype=complex) * h).tolist()
+    z[:, 1:] = np.array(w, dtype=complex)[:, None]
     np.multiply.accumulate(z, axis=1, out=z)  # np.cumprod without its wrapper
-    k = c.shape[0]
-    cc = np.empty((2 * k, p.size), dtype=complex)
-    cc[:k] = c
-    np.multiply(c, p, out=cc[k:])
-    # the real parts, contiguous: every metric below reads these rows (strided, each pass
-    # over them costs more than this copy)
-    out = np.ascontiguousarray((cc @ z).real)
-    out[:k] += np.array(modes.finals[rows])[:, None]
+    # per grid, the rows Re e^(p_m t_k), Im e^(p_m t_k) of every mode, then the constant 1
+    # (it carries the final values): the samples are real_rows times these, a real product
+    zr = np.empty((g, 2 * m + 1, n))
+    zr[:, 2 * m] = 1.0
+    np.copyto(
+        zr[:, : 2 * m].reshape(g, m, 2, n),
+        z.view(np.float64).reshape(g, m, n, 2).transpose(0, 1, 3, 2),
+    )
+    real_rows = modes.real_rows
+    if real_rows is None:
+        real_rows = _real_rows(modes)
+    k_all = real_rows.shape[0] // 2
+    out = []
+    for j, (rows, _) in enumerate(parts):
+        sel = range(k_all)[rows]
+        k = len(sel)
+        if k == k_all:
+            out.append(real_rows @ zr[j])
+            continue
+        if sel.step != 1 or k == 0:
+            out.append(real_rows[[*sel, *(k_all + i for i in sel)]] @ zr[j])
+            continue
+        # the values' rows, then the derivatives' (two slices: cheaper than a fancy index)
+        a, b = sel.start, sel.stop
+        res = np.empty((2 * k, n))
+        np.matmul(real_rows[a:b], zr[j], out=res[:k])
+        np.matmul(real_rows[k_all + a : k_all + b], zr[j], out=res[k:])
+        out.append(res)
+    return out
+
+
+def _real_rows(modes: Modes) -> np.ndarray:
+    """:attr:`Modes.real_rows` of a Modes built without it."""
+    k, m = modes.coeffs.shape
+    out = np.zeros((2 * k, 2 * m + 1))
+    cp = modes.coeffs * modes.poles
+    out[:k, 0 : 2 * m : 2] = modes.coeffs.real
+    out[:k, 1 : 2 * m : 2] = -modes.coeffs.imag
+    out[k:, 0 : 2 * m : 2] = cp.real
+    out[k:, 1 : 2 * m : 2] = -cp.imag
+    out[:k, 2 * m] = modes.finals
     return out
 
 
@@ -697,6 +766,8 @@ def grid_modes(
     ``modes`` (its ``rows``), or without them (ZOH path) :func:`mode_amplitudes` of
     ``numerators`` (the same responses)."""
     if modes is not None:
+        if modes.coeff_lists:
+            return modes.poles, [[abs(c) for c in modes.coeff_lists[r]] for r in rows]
         return modes.poles, np.abs(modes.coeffs[rows]).tolist()
     return poles, mode_amplitudes(poles, char, numerators)
 
