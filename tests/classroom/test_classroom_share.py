@@ -102,6 +102,17 @@ def _bits(v: Any) -> Any:
 # -- round trip ------------------------------------------------------------------------------
 
 
+@settings(max_examples=200, deadline=None)
+@given(designs())
+def test_compact_json_is_the_same_document(case: tuple[Design, dict[str, Any]]) -> None:
+    """The compact form (live snapshots) reads back as the same design, on one line."""
+    d, _raw = case
+    text = d.to_json(compact=True)
+    assert text.count("\n") == 1 and text.endswith("}\n") and ": " not in text.split('"')[0]
+    assert json.loads(text) == json.loads(d.to_json())
+    assert Design.from_json(text) == d
+
+
 @settings(max_examples=300, deadline=None)
 @given(designs())
 def test_round_trip_is_bit_for_bit(case: tuple[Design, dict[str, Any]]) -> None:

@@ -329,8 +329,16 @@ class Design:
             "gizmo_wxyz": None if self.gizmo_wxyz is None else list(self.gizmo_wxyz),
         }
 
-    def to_json(self) -> str:
-        """The design as a JSON document (UTF-8 text, 2-space indent, trailing newline)."""
+    def to_json(self, *, compact: bool = False) -> str:
+        """The design as a JSON document (UTF-8 text, 2-space indent, trailing newline);
+        ``compact``: on one line without spaces (the same document for :meth:`from_json`),
+        what the class's live snapshots store: the indented form goes through the standard
+        library's pure-Python encoder, ~10x slower, twice a second for every student."""
+        if compact:
+            text = json.dumps(
+                self.to_dict(), separators=(",", ":"), ensure_ascii=False, allow_nan=False
+            )
+            return text + "\n"
         return json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
 
     @classmethod

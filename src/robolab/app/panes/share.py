@@ -295,7 +295,8 @@ class SharePane:
 
         def snapshot() -> Snapshot:
             d = design()
-            return snapshot_of(key, name, part.frame, values, lesson, d.to_json() if d else "")
+            text = d.to_json(compact=True) if d else ""
+            return snapshot_of(key, name, part.frame, values, lesson, text)
 
         def progress() -> tuple[str, str | None, int, bool, Design | None]:
             return (name, lesson_id, step, passed, design())
