@@ -39,7 +39,6 @@ grids, lightly damped loops), so they do not carry the grid's resolution error.
 from __future__ import annotations
 
 import cmath
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -869,14 +868,14 @@ def _critical(c: tuple[float, float, float, float]) -> list[float]:
 
 def _crossing(c: tuple[float, float, float, float], level: float, last: bool) -> float | None:
     """First (or last) x in [0, 1] with cubic(x) = level, or None."""
-    pts = [0.0, *_critical(c), 1.0]
-    pieces = list(itertools.pairwise(pts))
-    if last:
-        pieces.reverse()
     c0, c1, c2, c3 = c
-    # the cubic and its derivative by Horner, inline (this runs a few times per metric)
+    # the cubic and its derivative by Horner, and the pieces between the critical points of
+    # _critical, inline (this runs a few times per metric)
     d2, d1 = 3.0 * c3, 2.0 * c2
-    for lo, hi in pieces:
+    pts = _pieces(d2, d1, c1)
+    k = len(pts) - 1
+    for m in range(k - 1, -1, -1) if last else range(k):
+        lo, hi = pts[m], pts[m + 1]
         flo = ((c3 * lo + c2) * lo + c1) * lo + c0 - level
         fhi = ((c3 * hi + c2) * hi + c1) * hi + c0 - level
         if flo == 0.0 and not last:
@@ -887,12 +886,13 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
             continue
         # monotone piece with a sign change: safeguarded Newton / bisection
         x = lo + (hi - lo) * flo / (flo - fhi)
+        neg_lo = flo < 0.0
         for _ in range(60):
             fx = ((c3 * x + c2) * x + c1) * x + c0 - level
             if fx == 0.0:
                 return x
-            if (fx < 0.0) == (flo < 0.0):
-                lo, flo = x, fx
+            if (fx < 0.0) == neg_lo:
+                lo = x
             else:
                 hi = x
             d = (d2 * x + d1) * x + c1
@@ -904,6 +904,30 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
             x = xn
         return x
     return None
+
+
+def _pieces(a: float, b: float, cc: float) -> tuple[float, ...]:
+    """(0, the points of :func:`_critical` in increasing order, 1) for the derivative
+    cc + b x + a x^2 (a = 3 c3, b = 2 c2, cc = c1), without building lists."""
+    if a == 0.0:
+        if b != 0.0:
+            x = -cc / b
+            if 0.0 < x < 1.0:
+                return (0.0, x, 1.0)
+        return (0.0, 1.0)
+    disc = b * b - 4.0 * a * cc
+    if not disc >= 0.0:
+        return (0.0, 1.0)
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    x1 = q / a
+    in1 = 0.0 < x1 < 1.0
+    if q != 0.0:
+        x2 = cc / q
+        if 0.0 < x2 < 1.0:
+            if not in1:
+                return (0.0, x2, 1.0)
+            return (0.0, x2, x1, 1.0) if x2 < x1 else (0.0, x1, x2, 1.0)
+    return (0.0, x1, 1.0) if in1 else (0.0, 1.0)
 
 
 def _interval(t: np.ndarray, y: np.ndarray, dy: np.ndarray, i: int):
@@ -994,33 +1018,57 @@ def peak_of(
     """(time, value) of the maximum of sign * y: the sample maximum refined by the Hermite
     interpolant of y and y' on its two intervals, then by Newton on ``exact`` if given."""
     i = int(y.argmax()) if sign > 0 else int(y.argmin())
-    best_t, best_v = float(t[i]), float(y[i])
+    item_t, item_y, item_d = t.item, y.item, dy.item
+    best_t, best_v = item_t(i), item_y(i)
+    last = t.size - 1
     for j in (i - 1, i):
-        if 0 <= j < t.size - 1:
-            h, c = _interval(t, y, dy, j)
-            for x in _critical(c):
-                tc, v = float(t[j]) + h * x, _cval(c, x)
-                if exact is not None:
-                    # every candidate is an exact value: the interpolant can overshoot
-                    tc = _newton(exact, 1, 0.0, tc, float(t[j]), float(t[j + 1]))
-                    v = exact(tc)[0]
-                if sign * v > sign * best_v:
-                    best_t, best_v = tc, v
+        if not 0 <= j < last:
+            continue
+        # _interval and _critical, inline (pieces without their ends 0 and 1)
+        t0, t1 = item_t(j), item_t(j + 1)
+        h = t1 - t0
+        y0, y1 = item_y(j), item_y(j + 1)
+        m0, m1 = h * item_d(j), h * item_d(j + 1)
+        c2 = -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1
+        c3 = 2.0 * y0 + m0 - 2.0 * y1 + m1
+        pts = _pieces(3.0 * c3, 2.0 * c2, m0)
+        for m in range(1, len(pts) - 1):
+            x = pts[m]
+            tc = t0 + h * x
+            if exact is not None:
+                # every candidate is an exact value: the interpolant can overshoot
+                tc = _newton(exact, 1, 0.0, tc, t0, t1)
+                v = exact(tc)[0]
+            else:
+                v = ((c3 * x + c2) * x + m0) * x + y0
+            if sign * v > sign * best_v:
+                best_t, best_v = tc, v
     return best_t, best_v
 
 
 def _first_reach(t, y, dy, level: float, exact: Exact | None = None) -> float:
     """First time y(t) >= level (y rising towards a positive final value); nan if never."""
     i = int((y >= level).argmax())
-    if y.item(i) < level:
+    return _reach_at(t, y, dy, level, i, exact)
+
+
+def _reach_at(t, y, dy, level: float, i: int, exact: Exact | None) -> float:
+    """:func:`_first_reach` given i, the first sample at or above the level (or 0)."""
+    item_t, item_y = t.item, y.item
+    if item_y(i) < level:
         return math.nan
     if i == 0:
-        return t.item(0)
-    h, c = _interval(t, y, dy, i - 1)
+        return item_t(0)
+    # _interval(t, y, dy, i - 1), inline
+    t0, t1 = item_t(i - 1), item_t(i)
+    h = t1 - t0
+    y0, y1 = item_y(i - 1), item_y(i)
+    m0, m1 = h * dy.item(i - 1), h * dy.item(i)
+    c = (y0, m0, -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1, 2.0 * y0 + m0 - 2.0 * y1 + m1)
     x = _crossing(c, level, last=False)
-    tc = t.item(i - 1) + h * (x if x is not None else 1.0)
+    tc = t0 + h * (x if x is not None else 1.0)
     if exact is not None:
-        tc = _newton(exact, 0, level, tc, t.item(i - 1), t.item(i))
+        tc = _newton(exact, 0, level, tc, t0, t1)
     return tc
 
 
@@ -1034,19 +1082,23 @@ def settling_of(
     outside = dev >= tol
     n = t.size
     i = n - 1 - int(outside[::-1].argmax())
-    if not outside[i]:
-        return float(t[0])
+    if not outside.item(i):
+        return t.item(0)
     if i >= n - 1:
         return math.nan
-    h, c = _interval(t, y, dy, i)
-    level = final + math.copysign(tol, float(y[i]) - final)
+    # _interval(t, y, dy, i), inline
+    lo, hi = t.item(i), t.item(i + 1)
+    h = hi - lo
+    y0, y1 = y.item(i), y.item(i + 1)
+    m0, m1 = h * dy.item(i), h * dy.item(i + 1)
+    c = (y0, m0, -3.0 * y0 - 2.0 * m0 + 3.0 * y1 - m1, 2.0 * y0 + m0 - 2.0 * y1 + m1)
+    level = final + math.copysign(tol, y0 - final)
     x = _crossing(c, level, last=True)
     if x is None:
         # Sample i is outside and i+1 inside, so the crossing exists; the cubic shows no
         # sign change only when a sample lies on the band edge to rounding: take that end.
         x = 1.0 if abs(_cval(c, 1.0) - level) < abs(_cval(c, 0.0) - level) else 0.0
-    ts = float(t[i]) + h * x
-    lo, hi = float(t[i]), float(t[i + 1])
+    ts = lo + h * x
     # an excursion hidden between two samples inside the band needs an extremum there (a
     # sign change of y'), and can only rise above the samples' deviation by about
     # h |y''| h / 8 <= h |dy_(j+1) - dy_j| / 8: only such intervals near the band are checked
@@ -1113,8 +1165,9 @@ def step_metrics(
     t_pk, v_pk = t_os, v_os
     if float(np.minimum.reduce(ys)) < -v_os:
         t_pk, v_pk = peak_of(t, ys, dys, -1.0, ex)
-    t10 = _first_reach(t, ys, dys, RISE_LIMITS[0] * abs(final), ex)
-    t90 = _first_reach(t, ys, dys, RISE_LIMITS[1] * abs(final), ex)
+    l10, l90 = RISE_LIMITS[0] * abs(final), RISE_LIMITS[1] * abs(final)
+    t10 = _reach_at(t, ys, dys, l10, int((ys >= l10).argmax()), ex)
+    t90 = _reach_at(t, ys, dys, l90, int((ys >= l90).argmax()), ex)
     return StepMetrics(
         final_value=final,
         overshoot=overshoot,
