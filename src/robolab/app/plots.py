@@ -11,17 +11,18 @@ control results, it only arranges what ``analyze()`` (and the saturation simulat
 from __future__ import annotations
 
 import functools
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import msgspec
 import numpy as np
 import viser.uplot as vu
 
 from ..core.analysis import Analysis
 from ..core.specs import Spec, ideal_step
+from .wire import bend_mask, keep_indices
 
 __all__ = [
     "DISTURBANCE_SERIES",
@@ -166,9 +167,10 @@ def _decimals(incr: float) -> int:
 def _nice_up(x: float, mantissas: tuple[float, ...]) -> float:
     """The smallest m * 10**k >= x with m in ``mantissas`` (ascending, ending with 10)."""
     k = math.floor(math.log10(x))
+    p, floor = 10.0**k, x * (1 - 1e-9)
     for m in mantissas:
-        if m * 10.0**k >= x * (1 - 1e-9):
-            return m * 10.0**k
+        if m * p >= floor:
+            return m * p
     return 10.0 ** (k + 1)
 
 
@@ -178,8 +180,10 @@ def tick_label(value: float, decimals: int, minus: str = "-", group: bool = True
     return (minus if value < 0 and float(text.replace(",", "")) != 0 else "") + text
 
 
+@functools.lru_cache(maxsize=1024)
 def label_width(text: str, font_px: float) -> float:
-    """Width of a tick label ``text`` at ``font_px`` [CSS px] (an upper estimate)."""
+    """Width of a tick label ``text`` at ``font_px`` [CSS px] (an upper estimate; memoised:
+    the same labels come back frame after frame)."""
     em = 0.0
     for ch in text:
         if ch.isdigit():
@@ -222,9 +226,25 @@ def axis_labels(
     """The longest tick labels an axis over data ``[lo, hi]`` can show: its range padded by
     ``pad`` of the span on both sides, at the finest increment that leaves ``max_ticks``
     ticks, written with at most ``max_decimals`` decimals (both ends and the sign)."""
+    ends = _tick_ends(lo, hi, pad, max_ticks, mantissas, max_decimals)
+    if ends is None:
+        return ["0"]
+    first, last, d = ends
+    return [tick_label(first, d, minus, group), tick_label(last, d, minus, group)]
+
+
+def _tick_ends(
+    lo: float,
+    hi: float,
+    pad: float,
+    max_ticks: int,
+    mantissas: tuple[float, ...],
+    max_decimals: int,
+) -> tuple[float, float, int] | None:
+    """(first tick, last tick, decimals) of :func:`axis_labels`; None for non-finite data."""
     lo, hi = float(lo), float(hi)
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        return ["0"]
+        return None
     if hi < lo:
         lo, hi = hi, lo
     span = hi - lo
@@ -234,8 +254,30 @@ def axis_labels(
     incr = _nice_up((hi - lo) / max(2, max_ticks), mantissas)
     d = min(max_decimals, _decimals(incr))
     # The ticks nearest the ends have the most digits.
-    ends = [math.floor(lo / incr) * incr, math.ceil(hi / incr) * incr]
-    return [tick_label(v, d, minus, group) for v in ends]
+    return math.floor(lo / incr) * incr, math.ceil(hi / incr) * incr, d
+
+
+def _labels_width(
+    lo: float, hi: float, font_px: float, pad: float, max_ticks: int, ticks: dict[str, Any]
+) -> float:
+    """Width [CSS px] of the widest of ``axis_labels(lo, hi, pad=pad, max_ticks=max_ticks,
+    **ticks)`` at ``font_px``."""
+    ends = _tick_ends(lo, hi, pad, max_ticks, ticks["mantissas"], ticks["max_decimals"])
+    if ends is None:
+        return label_width("0", font_px)
+    return _ends_width(*ends, ticks["minus"], ticks["group"], font_px)
+
+
+@functools.lru_cache(maxsize=1024)
+def _ends_width(
+    first: float, last: float, decimals: int, minus: str, group: bool, font_px: float
+) -> float:
+    # Memoised: while a slider moves, the end ticks stay the same for many frames (the
+    # keys are exact: a tick is an int times the increment, never -0.0).
+    return max(
+        label_width(tick_label(first, decimals, minus, group), font_px),
+        label_width(tick_label(last, decimals, minus, group), font_px),
+    )
 
 
 def uplot_y_size(lo: float, hi: float, style: Style) -> int:
@@ -243,16 +285,15 @@ def uplot_y_size(lo: float, hi: float, style: Style) -> int:
     tick label (uPlot pads an auto range by 10 %, ticks at least 30 px apart on charts up to
     600 px, ``Intl.NumberFormat``: hyphen minus, grouped thousands, at most 3 decimals) plus
     the tick (10 px) and the gap (5 px); a multiple of 4, at least 40."""
-    labels = axis_labels(lo, hi, pad=0.1, max_ticks=20, **UPLOT_TICKS)
-    need = max(label_width(t, style.font_px) for t in labels) + 10 + 5 + 4
+    need = _labels_width(lo, hi, style.font_px, 0.1, 20, UPLOT_TICKS) + 10 + 5 + 4
     return max(40, math.ceil(need / 4.0) * 4)
 
 
 def uplot_right_pad(lo: float, hi: float, style: Style) -> int:
     """Right padding [CSS px] of a uPlot chart whose x data span ``[lo, hi]``: half its
     widest x tick label (centred on the last tick) and a margin; at least viser's 24."""
-    labels = axis_labels(lo, hi, pad=0.0, max_ticks=12, **UPLOT_TICKS)
-    return max(24, math.ceil(max(label_width(t, style.font_px) for t in labels) / 2 + 6))
+    widest = _labels_width(lo, hi, style.font_px, 0.0, 12, UPLOT_TICKS)
+    return max(24, math.ceil(widest / 2 + 6))
 
 
 def chart_padding(style: Style, right: int = 24) -> tuple[int, int, int, int]:
@@ -275,6 +316,15 @@ def chart_axes(style: Style, y_size: int) -> tuple[vu.Axis, vu.Axis]:
 def data_range(arrays: Sequence[np.ndarray], auto: Sequence[bool]) -> tuple[float, float]:
     """(min, max) of the finite samples of the series with ``auto`` True (those uPlot's auto
     range reads); (0, 1) when there are none."""
+    used = [a for a, u in zip(arrays, auto, strict=False) if u]
+    if used:
+        # All at once when all are finite (the usual case: min and max propagate NaN, and an
+        # infinity would be the min or the max).
+        v = np.concatenate(used, axis=None, dtype=float) if len(used) > 1 else np.asarray(used[0])
+        if v.size:
+            lo, hi = float(v.min()), float(v.max())
+            if math.isfinite(lo) and math.isfinite(hi):
+                return lo, hi
     lo, hi = math.inf, -math.inf
     for a, use in zip(arrays, auto, strict=False):
         if not use:
@@ -297,8 +347,11 @@ class FigureDict(dict):
 
     viser's setter only calls ``figure.to_json()``; building a ``plotly.graph_objects.Figure``
     first costs ~10 ms of validation per frame on this machine for the same JSON, so the
-    studio hands viser this dict, which serialises itself: arrays through ``tolist`` and the
-    C JSON encoder (NaN becomes null, as in plotly), once (the text is kept).
+    studio hands viser this dict, which serialises itself once (the text is kept) with
+    msgspec's JSON encoder: ~15 us for the root locus against ~125 us for the standard
+    library's (the largest single cost of the push with 30 students dragging, issue 11,
+    py-spy ``--gil``). Arrays go through ``tolist``; non-finite floats become ``null``, which
+    plotly reads as a gap.
     """
 
     _json: str | None = None
@@ -306,18 +359,12 @@ class FigureDict(dict):
     def to_json(self) -> str:
         """JSON text of the figure (strict JSON: no NaN)."""
         if self._json is None:
-            text = json.dumps(self, separators=(",", ":"), default=_plain)
-            # The encoder writes non-finite floats as NaN/Infinity tokens; no string of a
-            # figure holds those words (names and texts are robolab's own), so they become
-            # null, which plotly reads as a gap.
-            self._json = (
-                text.replace("-Infinity", "null").replace("Infinity", "null").replace("NaN", "null")
-            )
+            self._json = msgspec.json.encode(self, enc_hook=_plain).decode()
         return self._json
 
 
 def _plain(obj: Any) -> Any:
-    # json's C encoder asks for what it does not know: numpy arrays and scalars.
+    # The encoder asks for what it does not know: numpy arrays and scalars.
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
@@ -343,6 +390,10 @@ class PlotData:
 
     data: tuple[np.ndarray, ...]
     """x array followed by one array per series, all float64 and the same length."""
+    levels: tuple[float | None, ...] = ()
+    """For each array of :attr:`data`, the one number it repeats when it is a constant line
+    (a limit, a band edge), else None; empty: none said. The wire form then need not read
+    those samples (:func:`robolab.app.wire.chart`'s ``levels``; issue 11)."""
 
 
 @dataclass(frozen=True)
@@ -383,8 +434,13 @@ def _desired_poles(analysis: Analysis, spec: Spec | None) -> list[complex]:
     A P design's ``target_poles`` are where P *can* put the poles (zeta is fixed by 176.23),
     not what the spec asks, so they are not drawn as desired: the closed-loop poles show them.
     """
-    out = list(spec.poles) if spec is not None else []
-    if analysis.gains.controller == "PID" or spec is None:
+    return _desired(analysis, spec.poles if spec is not None else None)
+
+
+def _desired(analysis: Analysis, spec_poles: Sequence[complex] | None) -> list[complex]:
+    """:func:`_desired_poles` given the spec's poles (None: no valid spec)."""
+    out = list(spec_poles) if spec_poles is not None else []
+    if spec_poles is None or analysis.gains.controller == "PID":
         for p in analysis.gains.target_poles:
             if all(abs(p - q) > 1e-9 * max(1.0, abs(q)) for q in out):
                 out.append(complex(p))
@@ -400,25 +456,45 @@ def locus_view(
     zeros and those open-loop poles within 10x of that scale; poles further out (a stiff
     electrical pole at -1e6 next to a mechanical one at -60) are reported, not shown.
     """
-    desired = _desired_poles(analysis, spec)
-    closed = [complex(p) for p in analysis.poles]
-    zeros = [complex(z) for z in analysis.locus.open_loop_zeros]
-    open_ = [complex(p) for p in analysis.locus.open_loop_poles]
+    return _view(analysis, _desired_poles(analysis, spec))[:3]
+
+
+def _view(
+    analysis: Analysis, desired: list[complex]
+) -> tuple[
+    tuple[float, float],
+    tuple[float, float],
+    list[complex],
+    list[complex],
+    list[complex],
+    list[complex],
+]:
+    """:func:`locus_view` for the ``desired`` poles, then the closed-loop poles, the zeros
+    and the open-loop poles (as Python complex numbers)."""
+    closed = list(map(complex, analysis.poles))
+    zeros = list(map(complex, analysis.locus.open_loop_zeros))
+    open_ = list(map(complex, analysis.locus.open_loop_poles))
     core = [p for p in desired if math.isfinite(abs(p))]
-    ref = max((abs(p) for p in core), default=0.0)
+    ref = max(map(abs, core), default=0.0)
+    others = closed + zeros + open_
     if ref == 0.0:
-        finite = [abs(p) for p in closed + open_ + zeros if abs(p) > 0 and math.isfinite(abs(p))]
+        finite = [a for a in map(abs, others) if a > 0 and math.isfinite(a)]
         ref = min(finite) if finite else 1.0
     limit = 10.0 * ref
-    shown = [p for p in core + closed + zeros + open_ if abs(p) <= limit]
-    hidden = [p for p in closed + zeros + open_ if abs(p) > limit]
-    re_min = min([p.real for p in shown] + [-ref])
-    re_max = max([p.real for p in shown] + [0.0])
-    im_max = max([abs(p.imag) for p in shown] + [0.5 * ref])
+    shown = [p for p in core + others if abs(p) <= limit]
+    hidden = [p for p in others if abs(p) > limit]
+    re_min, re_max, im_max = -ref, 0.0, 0.5 * ref
+    for p in shown:  # (min and max of the lists with these appended last, as ties go)
+        if p.real < re_min:
+            re_min = p.real
+        if p.real > re_max:
+            re_max = p.real
+        if abs(p.imag) > im_max:
+            im_max = abs(p.imag)
     span = re_max - re_min
     x_range = (re_min - 0.15 * span, re_max + 0.15 * span + 0.05 * ref)
     y_abs = 1.2 * im_max
-    return x_range, (-y_abs, y_abs), hidden
+    return x_range, (-y_abs, y_abs), hidden, closed, zeros, open_
 
 
 @functools.lru_cache(maxsize=64)
@@ -440,10 +516,6 @@ def _fmt_s(p: complex) -> str:
     return f"{p.real:.4g} {'+' if p.imag >= 0 else '-'} {abs(p.imag):.4g}j"
 
 
-def _xy(points: Sequence[complex]) -> tuple[list[float], list[float]]:
-    return [p.real for p in points], [p.imag for p in points]
-
-
 def _points_trace(
     points: Sequence[complex],
     name: str,
@@ -454,20 +526,19 @@ def _points_trace(
     outline: float | None = None,
 ) -> dict[str, Any]:
     """A marker-only scatter trace of points in the s-plane, hover text ``"<hover> <s>"``."""
-    x, y = _xy(points)
-    marker: dict[str, Any] = dict(symbol=symbol, size=size, color=color)
+    marker: dict[str, Any] = {"symbol": symbol, "size": size, "color": color}
     if outline is not None:
-        marker["line"] = dict(width=outline, color=color)
-    return dict(
-        type="scatter",
-        x=x,
-        y=y,
-        mode="markers",
-        marker=marker,
-        name=name,
-        text=[_fmt_s(p) for p in points],
-        hovertemplate=f"{hover} %{{text}}<extra></extra>",
-    )
+        marker["line"] = {"width": outline, "color": color}
+    return {
+        "type": "scatter",
+        "x": [p.real for p in points],
+        "y": [p.imag for p in points],
+        "mode": "markers",
+        "marker": marker,
+        "name": name,
+        "text": [_fmt_s(p) for p in points],
+        "hovertemplate": f"{hover} %{{text}}<extra></extra>",
+    }
 
 
 LOCUS_RESOLUTION = 1e-4
@@ -482,42 +553,105 @@ def _branches(
     they would stretch plotly's autorange on zoom-out and cost JSON), about MAX_LOCUS_POINTS
     gains kept where the branches bend (one choice for all branches:
     :func:`robolab.app.wire.keep_indices`), coordinates rounded to :data:`LOCUS_RESOLUTION`
-    of the view."""
-    from .wire import keep_indices
+    of the view.
 
+    Runs on every frame (issue 11), where numpy costs per call, not per sample: the branches
+    are read as rows of one complex array, the kept samples through a float view (real and
+    imaginary parts side by side), and only the branches that leave the view get gap work
+    (tests/app/test_app_plots_equivalence.py keeps the straightforward version it equals)."""
     (x0, x1), (y0, y1) = xr, yr
+    roots = np.asarray(roots)
     if roots.ndim != 2 or roots.shape[1] == 0:
         return []
-    re, im = roots.real.T.copy(), roots.imag.T.copy()  # (branches, gains)
+    n, nb = roots.shape
+    if n == 0:
+        return [(np.empty(0), np.empty(0)) for _ in range(nb)]
+    # (branches, gains), C order: each branch's samples contiguous, so reductions across the
+    # few branches run over whole rows (across a short inner axis they cost ~10x more).
+    z = roots.T.astype(np.complex128, order="C")  # a copy
+    re, im = z.real, z.imag
     bx0, bx1, by = x0 - 2 * (x1 - x0), x1 + 2 * (x1 - x0), 3 * y1
-    with np.errstate(invalid="ignore"):
-        out = (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
-    re[out] = np.nan
-    im[out] = np.nan
+    if math.isfinite(bx0) and math.isfinite(bx1) and math.isfinite(by):
+        # NaN fails every comparison and the bounds are finite: non-finite samples are out.
+        inside = (re >= bx0) & (re <= bx1) & (np.abs(im) <= by)
+    else:
+        with np.errstate(invalid="ignore"):
+            inside = ~(
+                (re < bx0) | (re > bx1) | (np.abs(im) > by) | ~np.isfinite(re) | ~np.isfinite(im)
+            )
+    count = inside.sum(axis=1).tolist()  # samples in view, per branch
+    rows = [j for j in range(nb) if count[j]]  # the branches shown
+    partial = any(c < n for c in count if c)  # some shown branch leaves the view
+    if len(rows) < nb:
+        # usually one run of branches (the stiff pole's is the first): a view, no copy
+        pick = slice(rows[0], rows[-1] + 1) if rows and rows[-1] - rows[0] < len(rows) else rows
+        z, inside = z[pick], inside[pick]
     wx, wy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
-    # Gaps choose no samples (their branches count as flat there); where a branch leaves or
-    # enters the view is kept, so each gap stays where it was.
-    shown = ~out.all(axis=1)
-    curves = np.vstack([np.where(out, 0.0, re / wx)[shown], np.where(out, 0.0, im / wy)[shown]])
-    edges = np.flatnonzero(np.diff(out[shown].astype(np.int8), axis=1).any(axis=0))
-    keep = keep_indices(
-        np.arange(re.shape[1], dtype=float),
-        curves,
-        MAX_LOCUS_POINTS,
-        forced=[*edges.tolist(), *(edges + 1).tolist()],
-    )
+    if n <= MAX_LOCUS_POINTS or n < 3:
+        keep = np.arange(n)
+    else:
+        # Gaps choose no samples (their branches count as flat there); where a branch leaves
+        # or enters the view is kept, so each gap stays where it was.
+        curves = np.empty((2, len(rows), n))
+        np.divide(z.real, wx, out=curves[0])
+        np.divide(z.imag, wy, out=curves[1])
+        if partial:
+            np.copyto(curves, 0.0, where=~inside)
+        curves = curves.reshape(-1, n) if rows else np.zeros((1, n))
+        span = float(curves.max() - curves.min())
+        if math.isfinite(span):  # all samples finite (max and min propagate NaN)
+            mark = bend_mask(curves, 1.0 / (n - 1), MAX_LOCUS_POINTS, span)
+        else:  # a view so small that its coordinates overflow: the general path
+            mark = np.zeros(n, dtype=bool)
+            mark[_keep_generic(curves, ~inside)] = True
+        mark[n - 1] = True
+        if partial:
+            part = [r for r, j in enumerate(rows) if count[j] < n]
+            if len(part) == 1:  # the usual case: one branch leaves the view
+                row = inside[part[0]]
+                edge = row[1:] != row[:-1]
+            else:
+                edge = (inside[:, 1:] != inside[:, :-1]).any(axis=0)
+            mark[:-1] |= edge
+            mark[1:] |= edge
+        keep = mark.nonzero()[0]
     q = LOCUS_RESOLUTION * max(wx, wy)
     decimals = max(0, int(-math.floor(math.log10(q)))) if q > 0 and math.isfinite(q) else 6
-    re, im, out = np.round(re[:, keep], decimals), np.round(im[:, keep], decimals), out[:, keep]
+    # [branch, gain, (re, im)]
+    pts = z.take(keep, axis=1).view(np.float64).reshape(len(rows), keep.size, 2)
+    pts.round(decimals, out=pts)
     result = []
-    for j in range(re.shape[0]):
-        # A gap needs one NaN sample: drop the rest of each run.
-        o = out[j]
-        sel = ~o | np.concatenate([[True], ~o[:-1]])
-        result.append((re[j][sel], im[j][sel]))
+    r = 0
+    for j in range(nb):
+        if not count[j]:  # all out: one gap
+            result.append((_GAP, _GAP))
+            continue
+        b = pts[r]
+        if count[j] < n:  # leaves the view: gaps there, one NaN sample per run
+            ins = inside[r].take(keep)
+            b[~ins] = np.nan
+            ins[1:] |= ins[:-1]  # (numpy buffers overlapping operands: the old values)
+            ins[0] = True
+            b = b[ins]
+        result.append((b[:, 0], b[:, 1]))
+        r += 1
     return result
 
 
+_GAP = np.full(1, np.nan)
+_GAP.flags.writeable = False  # shared by the figures: the branch of a pole out of view
+
+
+def _keep_generic(curves: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """:func:`robolab.app.wire.keep_indices` of the branch curves (rows) with their gaps
+    ``out`` (rows), forced where a branch leaves or enters the view."""
+    n = curves.shape[1]
+    edges = np.flatnonzero((out[:, 1:] != out[:, :-1]).any(axis=0))
+    forced = [*edges.tolist(), *(edges + 1).tolist()]
+    return keep_indices(np.arange(n, dtype=float), curves, MAX_LOCUS_POINTS, forced=forced)
+
+
+@functools.lru_cache(maxsize=64)
 def _rgba(hex_colour: str, alpha: float) -> str:
     """CSS ``rgba()`` of a ``#rrggbb`` colour with opacity ``alpha``."""
     h = hex_colour.lstrip("#")
@@ -534,10 +668,9 @@ def locus_margins(
     x tick label (centred on a tick at the edge); the top one the title and up to three rows
     of legend; the bottom one the x labels and title."""
     f = style.font_px
-    ylab = axis_labels(*y_range, **PLOTLY_TICKS)
-    xlab = axis_labels(*x_range, **PLOTLY_TICKS)
-    yw = max(label_width(t, f) for t in ylab)
-    xw = max(label_width(t, f) for t in xlab)
+    pad, most = PLOTLY_TICKS["pad"], PLOTLY_TICKS["max_ticks"]
+    yw = _labels_width(y_range[0], y_range[1], f, pad, most, PLOTLY_TICKS)
+    xw = _labels_width(x_range[0], x_range[1], f, pad, most, PLOTLY_TICKS)
     title = 1.35 * (f + 1)
     return dict(
         l=math.ceil(yw + 8 + title + 8),
@@ -619,32 +752,38 @@ def region_trace(
     if not poly:
         return None
     xs, ys = zip(*poly, strict=True)
-    return dict(
-        type="scatter",
-        x=[*xs, xs[0]],
-        y=[*ys, ys[0]],
-        fill="toself",
-        fillcolor=fill,
-        line=dict(color=line, width=width, dash="dash"),
-        mode="lines",
-        name=name,
-        hoverinfo="skip",
-    )
+    return {
+        "type": "scatter",
+        "x": [*xs, xs[0]],
+        "y": [*ys, ys[0]],
+        "fill": "toself",
+        "fillcolor": fill,
+        "line": {"color": line, "width": width, "dash": "dash"},
+        "mode": "lines",
+        "name": name,
+        "hoverinfo": "skip",
+    }
 
 
 def locus_figure(analysis: Analysis, spec: Spec | None, style: Style = NORMAL) -> FigureDict:
     """Root-locus figure of ``analysis`` with the spec region of ``spec`` shaded, drawn in
-    ``style`` (its margins hold the tick labels of its ranges: :func:`locus_margins`)."""
-    (x0, x1), (y0, y1), hidden = locus_view(analysis, spec)
+    ``style`` (its margins hold the tick labels of its ranges: :func:`locus_margins`).
+
+    Built on every frame (issue 11): the spec's numbers are read once (they are properties
+    computed on each read), the dicts are literals (``dict(...)`` costs twice as much)."""
+    spec_poles = spec.poles if spec is not None else None
+    desired = _desired(analysis, spec_poles)
+    (x0, x1), (y0, y1), hidden, cl, ol_z, ol_p = _view(analysis, desired)
     c = style.palette
     traces: list[dict[str, Any]] = []
     if spec is not None:
+        zeta, sigma = spec.zeta, spec.sigma
         region = region_trace(
-            spec.zeta,
-            spec.sigma,
+            zeta,
+            sigma,
             x0,
             y1,
-            name=f"meets specs (ζ ≥ {spec.zeta:.3g}, Re s ≤ {-spec.sigma:.3g})",
+            name=f"meets specs (ζ ≥ {zeta:.3g}, Re s ≤ {-sigma:.3g})",
             fill=_rgba(c.spec, 0.13),
             line=_rgba(c.spec, 0.6),
             width=style.thin,
@@ -654,86 +793,95 @@ def locus_figure(analysis: Analysis, spec: Spec | None, style: Style = NORMAL) -
     roots = np.asarray(analysis.locus.roots)
     for j, (re, im) in enumerate(_branches(roots, (x0, x1), (y0, y1))):
         traces.append(
-            dict(
-                type="scatter",
-                x=re,
-                y=im,
-                mode="lines",
-                line=dict(color=c.response, width=style.line),
-                name="locus branches",
-                legendgroup="branches",
-                showlegend=j == 0,
-                hoverinfo="skip",
-                connectgaps=False,
-            )
+            {
+                "type": "scatter",
+                "x": re,
+                "y": im,
+                "mode": "lines",
+                "line": {"color": c.response, "width": style.line},
+                "name": "locus branches",
+                "legendgroup": "branches",
+                "showlegend": j == 0,
+                "hoverinfo": "skip",
+                "connectgaps": False,
+            }
         )
-    ol_p = [complex(p) for p in analysis.locus.open_loop_poles]
-    ol_z = [complex(z) for z in analysis.locus.open_loop_zeros]
     k = style.marker / NORMAL.marker  # marker scale
     ow = style.thin + 1.5  # outline width of the open markers
     traces.append(_points_trace(ol_p, "open-loop poles", "pole", "x-thin", 12 * k, "black", ow))
     traces.append(_points_trace(ol_z, "zeros", "zero", "circle-open", 11 * k, "black", ow - 0.5))
-    desired = _desired_poles(analysis, spec)
     traces.append(
         _points_trace(desired, "desired poles", "desired", "diamond-open", 14 * k, c.spec, ow - 0.5)
     )
-    cl = [complex(p) for p in analysis.poles]
     traces.append(
         _points_trace(cl, "closed-loop poles (now)", "closed-loop", "circle", 9 * k, c.limit)
     )
     annotations: list[dict[str, Any]] = []
+    f = style.font_px
     if hidden:
         far = ", ".join(_fmt_s(p) for p in sorted(hidden, key=lambda p: p.real)[:3])
         annotations.append(
-            dict(
-                xref="paper",
-                yref="paper",
-                x=0.0,
-                y=1.0,
-                xanchor="left",
-                yanchor="top",
-                showarrow=False,
-                align="left",
-                text=f"off the plot: {far}",
-                font=dict(size=style.font_px - 1, color="#444"),
-                bgcolor="rgba(255,255,255,0.8)",
-            )
+            {
+                "xref": "paper",
+                "yref": "paper",
+                "x": 0.0,
+                "y": 1.0,
+                "xanchor": "left",
+                "yanchor": "top",
+                "showarrow": False,
+                "align": "left",
+                "text": f"off the plot: {far}",
+                "font": {"size": f - 1, "color": "#444"},
+                "bgcolor": "rgba(255,255,255,0.8)",
+            }
         )
-    f = style.font_px
     margin = locus_margins((x0, x1), (y0, y1), style)
-    axis = dict(zeroline=True, zerolinecolor="#999", tickfont=dict(size=f))
-    layout: dict[str, Any] = dict(
+    margin["autoexpand"] = False
+    tickfont = {"size": f}
+    layout: dict[str, Any] = {
         # The title at the top of the figure, the legend between it and the plot: a legend in
         # the bottom margin makes plotly draw the x axis's title over its tick labels.
-        title=dict(
-            text="Root locus (loop gain × k, k = 1 now)",
-            font=dict(size=f + 2),
-            y=1.0,
-            yref="container",
-            yanchor="top",
-            pad=dict(t=6),
-        ),
+        "title": {
+            "text": "Root locus (loop gain × k, k = 1 now)",
+            "font": {"size": f + 2},
+            "y": 1.0,
+            "yref": "container",
+            "yanchor": "top",
+            "pad": {"t": 6},
+        },
         # Fixed margins: plotly's auto-margin schedules an extra asynchronous redraw that
         # races the next figure update (seen as a client error under fast updates). They are
         # sized for this figure's own tick labels instead (locus_margins).
-        margin=dict(margin, autoexpand=False),
-        font=dict(size=f),
-        xaxis=dict(axis, title=dict(text="Re s  [1/s]", font=dict(size=f + 1)), range=[x0, x1]),
-        yaxis=dict(axis, title=dict(text="Im s  [rad/s]", font=dict(size=f + 1)), range=[y0, y1]),
-        showlegend=True,
-        legend=dict(
-            orientation="h",
-            x=0.0,
-            xanchor="left",
-            y=1.0,
-            yanchor="bottom",
-            itemsizing="constant",  # rows as tall as the type, not the largest marker
-            font=dict(size=f - 2),
-        ),
-        annotations=annotations,
-        plot_bgcolor="white",
-        paper_bgcolor="white",
-    )
+        "margin": margin,
+        "font": {"size": f},
+        "xaxis": {
+            "zeroline": True,
+            "zerolinecolor": "#999",
+            "tickfont": tickfont,
+            "title": {"text": "Re s  [1/s]", "font": {"size": f + 1}},
+            "range": [x0, x1],
+        },
+        "yaxis": {
+            "zeroline": True,
+            "zerolinecolor": "#999",
+            "tickfont": tickfont,
+            "title": {"text": "Im s  [rad/s]", "font": {"size": f + 1}},
+            "range": [y0, y1],
+        },
+        "showlegend": True,
+        "legend": {
+            "orientation": "h",
+            "x": 0.0,
+            "xanchor": "left",
+            "y": 1.0,
+            "yanchor": "bottom",
+            "itemsizing": "constant",  # rows as tall as the type, not the largest marker
+            "font": {"size": f - 2},
+        },
+        "annotations": annotations,
+        "plot_bgcolor": "white",
+        "paper_bgcolor": "white",
+    }
     return FigureDict(data=traces, layout=layout, config={"displaylogo": False})
 
 
@@ -816,6 +964,8 @@ DISTURBANCE_SERIES: tuple[vu.Series, ...] = disturbance_series(NORMAL)
 def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     """Indices of at most MAX_PLOT_POINTS samples, always keeping ``keep`` (peak etc.)."""
     idx = thin_indices(t.size, MAX_PLOT_POINTS)
+    if idx.size == t.size:  # every sample: ``keep`` is in already
+        return idx
     for i in sorted({i for i in keep if 0 <= i < t.size}):
         k = int(np.searchsorted(idx, i))
         if k == idx.size or idx[k] != i:
@@ -823,14 +973,35 @@ def _pick(t: np.ndarray, keep: Sequence[int] = ()) -> np.ndarray:
     return idx
 
 
+_NOT_FINITE = "the response has non-finite samples (values too extreme to draw)"
+
+
 def _checked(data: tuple[np.ndarray, ...], gaps: tuple[int, ...] = ()) -> PlotData:
     """PlotData of ``data``; ValueError if a series outside ``gaps`` has a non-finite sample
     (it would blank the chart's auto range; the studio then keeps the last good plot)."""
     arrays = tuple(np.asarray(a, dtype=np.float64) for a in data)
-    for i, a in enumerate(arrays):
-        if i not in gaps and not np.isfinite(a).all():
-            raise ValueError("the response has non-finite samples (values too extreme to draw)")
+    _require_finite([a for i, a in enumerate(arrays) if i not in gaps])
     return PlotData(arrays)
+
+
+def _require_finite(arrays: Sequence[np.ndarray], values: Sequence[float] = ()) -> None:
+    """ValueError (:data:`_NOT_FINITE`) unless every sample of ``arrays`` and every one of
+    ``values`` is finite."""
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(_NOT_FINITE)
+    if arrays:
+        # One pass over all: min and max are finite exactly when every sample is (they
+        # propagate NaN, and an infinity would be one of them).
+        v = np.concatenate(arrays, axis=None) if len(arrays) > 1 else arrays[0]
+        if v.size and not (math.isfinite(v.min()) and math.isfinite(v.max())):
+            raise ValueError(_NOT_FINITE)
+
+
+def _full(n: int, value: float) -> np.ndarray:
+    """``np.full(n, value)`` without its Python-level wrapper (five of them per frame)."""
+    a = np.empty(n)
+    a.fill(value)
+    return a
 
 
 def _stretch(t: np.ndarray, y: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray]:
@@ -842,7 +1013,9 @@ def _stretch(t: np.ndarray, y: np.ndarray, t_end: float) -> tuple[np.ndarray, np
 def _nearest(t: np.ndarray, x: float) -> int:
     if not math.isfinite(x):
         return -1
-    return int(np.argmin(np.abs(t - x)))
+    d = t - x
+    np.abs(d, out=d)
+    return int(d.argmin())
 
 
 def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None) -> PlotData:
@@ -862,18 +1035,21 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
     n = ts.size
     if spec is not None:
         target = ideal_step(spec.zeta, spec.wn, ts)
-        limit = np.full(n, fv * (1.0 + spec.overshoot))
+        level = fv * (1.0 + spec.overshoot)
     else:  # no valid spec: draw the references on the final value (no NaN, see above)
-        target = np.full(n, fv)
-        limit = np.full(n, fv)
-    peak = np.full(n, np.nan)
-    sett = np.full(n, np.nan)
+        target = _full(n, fv)
+        level = fv
+    limit = _full(n, level)
+    peak = _full(n, np.nan)
+    sett = _full(n, np.nan)
     if i_peak >= 0:
-        peak[np.searchsorted(ts, t[i_peak])] = y[i_peak]
+        peak[ts.searchsorted(t[i_peak])] = y[i_peak]
     if i_set >= 0:
-        sett[np.searchsorted(ts, t[i_set])] = y[i_set]
+        sett[ts.searchsorted(t[i_set])] = y[i_set]
     ys = y[idx]
-    sat = ys.copy()
+    # No saturation simulated: the clipped curve repeats the response (the same array: the
+    # wire form tells it by identity, robolab.app.wire.chart's ``shadows``).
+    sat = ys
     if saturated is not None:
         sat = np.interp(ts, saturated.t, saturated.theta)
     data = (
@@ -882,12 +1058,17 @@ def step_plot(analysis: Analysis, spec: Spec | None, saturated: Saturated | None
         ys,
         target,
         limit,
-        np.full(n, fv * 1.02),
-        np.full(n, fv * 0.98),
+        _full(n, fv * 1.02),
+        _full(n, fv * 0.98),
         peak,
         sett,
     )
-    return _checked(data, gaps=(7, 8))
+    # The limit and the band repeat one number each: those are checked, not their samples;
+    # the markers are gaps but for one sample.
+    _require_finite((ts, sat, ys, target), (level, fv * 1.02, fv * 0.98) if n else ())
+    target_level = None if spec is not None else fv
+    levels = (None, None, None, target_level, level, fv * 1.02, fv * 0.98, None, None)
+    return PlotData(data, levels)
 
 
 def voltage_plot(

@@ -84,15 +84,29 @@ def _wire(memo: dict[str, tuple[Any, Any]], name: str, data: plots.PlotData | No
     hit = memo.get(name)
     if hit is not None and hit[0] is data:
         return hit[1]
-    out = wire.chart(data.data, **roles)
+    out = wire.chart(data.data, levels=data.levels, **roles)
     memo[name] = (data, out)
     return out
 
 
 @functools.lru_cache(maxsize=32)
-def _auto(name: str, style: plots.Style) -> tuple[bool, ...]:
+def _auto_of(name: str, style: plots.Style) -> tuple[bool, ...]:
     # The chart's series are fixed per style: which of them set the auto range.
     return tuple(plots.series_auto(_CHARTS[name](style)))
+
+
+_AUTO: dict[tuple[str, int], tuple[plots.Style, tuple[bool, ...]]] = {}
+"""(chart, id(style)) -> (the style, :func:`_auto_of`): hashing a Style (a dataclass in a
+dataclass) costs more than the rest of a lookup, and the styles are module constants."""
+
+
+def _auto(name: str, style: plots.Style) -> tuple[bool, ...]:
+    hit = _AUTO.get((name, id(style)))
+    if hit is not None and hit[0] is style:
+        return hit[1]
+    auto = _auto_of(name, style)
+    _AUTO[(name, id(style))] = (style, auto)
+    return auto
 
 
 def _sizes(
@@ -104,8 +118,7 @@ def _sizes(
         if data is None:
             continue
         arrays = data.data
-        auto = _auto(name, style)
-        lo, hi = plots.data_range(arrays[1:], auto)
+        lo, hi = plots.data_range(arrays[1:], _auto(name, style))
         ys.append((name, plots.uplot_y_size(lo, hi, style)))
         t0, t1 = plots.data_range(arrays[:1], (True,))
         xs.append((name, plots.uplot_right_pad(t0, t1, style)))
