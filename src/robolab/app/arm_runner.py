@@ -38,9 +38,7 @@ animation reaches the step of their event. A run from the plan's start keeps its
 to :data:`REPLAY_BYTES`): Reset then Play of the same motion replays them instead of
 simulating the move again -- the same simulation, sample for sample -- and continues the
 simulator where it stopped. A re-plan from mid-motion starts a new simulator at the shown
-sample's state. :meth:`ArmRunner.adopt` takes an already simulated run of the plan (the
-preview's, with its simulator) so that Play after a new plan plays it instead of simulating
-the move a second time.
+sample's state.
 """
 
 from __future__ import annotations
@@ -64,7 +62,7 @@ from .arm_plan import ArmPlan, build_reference, ee_pose_of
 from .arm_preview import chart_columns, error_labels, manipulability_along
 
 if TYPE_CHECKING:
-    from ..arm import Robot, Simulator, Trajectory
+    from ..arm import Robot
 
 __all__ = ["FPS", "TICKER_MAX_THREADS", "TICKER_THREADS", "ArmRunner", "Sink", "Tick"]
 
@@ -154,7 +152,6 @@ class ArmRunner:
         self._plan: ArmPlan | None = None
         self._pending_plan: ArmPlan | None = None
         self._pending_reset = False
-        self._pending_adopt: tuple[ArmPlan, Any, Any] | None = None
         self._refresh = False
         self._busy = False
         self._playing = False
@@ -294,25 +291,6 @@ class ArmRunner:
             self._cond.notify_all()
         _TICKER.wake(self)
 
-    def adopt(self, plan: ArmPlan, run: Trajectory, sim: Simulator) -> None:
-        """Offer an already simulated run of ``plan`` from its start (the preview's).
-
-        ``run`` must be ``sim.step(n)`` of a fresh ``Simulator`` built as the runner builds
-        its own (``plan.robot``, ``plan.controller``, ``build_reference(plan, plan.start,
-        0.0)``, ``drives=plan.drives``, ``theta0=plan.start``), and ``sim`` the simulator
-        that made it, standing right after it; the runner takes ``sim`` over
-        (``Simulator.claim``). At its next tick, if the arm shows this motion from its start
-        and has simulated no further than the sample shown (or ``run`` repeats its samples
-        exactly), the frames play ``run`` and the simulation continues in ``sim``: Play
-        after a new plan does not simulate the move a second time. Otherwise the offer is
-        dropped (nothing changes).
-        """
-        with self._cond:
-            if self._closed:
-                return
-            self._pending_adopt = (plan, run, sim)
-        # Applied at the next tick (a paused arm takes it when it plays or is reset).
-
     def play(self) -> bool:
         """Start the animation; False when it cannot run (no plan, failed: Reset first)."""
         with self._cond:
@@ -397,10 +375,8 @@ class ArmRunner:
                 self._carry = 0.0
             plan = self._pending_plan
             reset = self._pending_reset
-            adopt = self._pending_adopt
             self._pending_plan = None
             self._pending_reset = False
-            self._pending_adopt = None
             playing = self._playing
             if not playing:
                 # A Pause since the last tick: this frame is the refresh it asked for.
@@ -417,7 +393,7 @@ class ArmRunner:
             if now >= self._deadline:
                 self._deadline = _next_frame(now)
         try:
-            tick = self._step(plan, reset, playing, elapsed, self._carry, adopt)
+            tick = self._step(plan, reset, playing, elapsed, self._carry)
             if playing:
                 self._carry = tick[1]
             if tick[0] is not None:
@@ -492,24 +468,6 @@ class ArmRunner:
         self._use_track()
         return True
 
-    def _adopt(self, plan: ArmPlan, run: Any, sim: Any) -> None:
-        tr, b = self._track, self._b
-        if tr is None or not tr.replayable or not _same_motion(tr.plan, plan):
-            return
-        n = len(run)
-        if not np.array_equal(tr.plan.start, plan.start) or n <= b or n < tr.end:
-            return
-        if round(sim.t / sim.dt) != n or sim.dt != tr.dt:
-            return
-        # The same simulation repeats the samples shown so far; refuse any other run.
-        q_b = tr.state(b)[0]
-        if not np.array_equal(run.q[b], q_b) or not sim.claim():
-            return
-        new = _Track(sim, tr.plan, tr.desired, replayable=True)
-        new._append(run)
-        new.release(b)  # the warnings up to the sample shown were shown already
-        self._track = new
-
     def _step(
         self,
         plan: ArmPlan | None,
@@ -517,7 +475,6 @@ class ArmRunner:
         playing: bool,
         elapsed: float,
         carry: float,
-        adopt: tuple[ArmPlan, Any, Any] | None = None,
     ) -> tuple[Tick | None, float]:
         chart_changed = False
         if plan is not None:
@@ -551,8 +508,6 @@ class ArmRunner:
             chart_changed = True
             if had_failure:
                 self._state_changed()
-        if adopt is not None:
-            self._adopt(*adopt)
         tr = self._track
         if tr is None or self._plan is None:
             return None, 0.0

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -48,7 +47,6 @@ _MAX_STEPS = 2_000_000
 _umath = getattr(getattr(np, "_core", None), "umath", None)
 _clip: Callable[..., np.ndarray] = getattr(_umath, "clip", None) or np.clip
 _CHECK_EVERY = 16  # divergence check interval [steps]; NaN persists, so nothing is missed
-_CLAIM_LOCK = threading.Lock()  # Simulator.claim is test-and-set across threads
 
 
 @dataclass(frozen=True)
@@ -253,7 +251,6 @@ class Simulator:
         self._pq = self._q if not robot.has_continuous else np.zeros(robot.model.nq)
         self._warned: set[str] = set()
         self._buf_cache: tuple | None = None  # (law, M, buffer views, G, limits) of _buffers
-        self._claimed = False
         self._init_theta = theta0
         self._init_v = v0
         self.reset(theta0, v0)
@@ -288,21 +285,6 @@ class Simulator:
                 f"the reference has {reference.nv} joints but {robot.name!r} has {robot.nv} "
                 f"({', '.join(robot.joint_names)})"
             )
-
-    # -- ownership ------------------------------------------------------------------------
-
-    def claim(self) -> bool:
-        """Take this simulator over: True for the first caller only.
-
-        A simulator is not thread-safe; code that hands one to another thread (e.g. a
-        preview's run handed to the live animation) lets the receiver claim it, so two
-        receivers of the same object can never both step it.
-        """
-        with _CLAIM_LOCK:
-            if self._claimed:
-                return False
-            self._claimed = True
-            return True
 
     # -- properties -----------------------------------------------------------------------
 
