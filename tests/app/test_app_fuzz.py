@@ -287,7 +287,7 @@ def test_plotly_js_is_sent_once_per_gui_from_one_copy(
     server.gui.add_plotly(go.Figure())
     scripts = [m for m in sent if isinstance(m, vm.RunJavascriptMessage)]
     assert len(scripts) == 1
-    assert scripts[0].source is guard._cached_plotly_js()
+    assert scripts[0].source is guard.plotly_js()
     assert "plotly" in scripts[0].source[:2000].lower()
     assert server.gui._setup_plotly_js is True
 

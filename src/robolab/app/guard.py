@@ -82,9 +82,11 @@ __all__ = [
     "LOG_EVERY",
     "MAX_TEXT",
     "ClientGuard",
+    "ascii_js",
     "guard_client",
     "install",
     "message_problem",
+    "plotly_js",
     "session_closed",
     "share_plotly_js",
     "tune_allocator",
@@ -718,7 +720,7 @@ def ascii_js(source: str) -> str:
     return "".join(c if c.isascii() else f"\\u{ord(c):04x}" for c in source)
 
 
-def _cached_plotly_js() -> str:
+def plotly_js() -> str:
     """plotly.min.js of the installed plotly, read once per process (as viser reads it)."""
     global _plotly_js
     with _plotly_lock:
@@ -757,7 +759,7 @@ def share_plotly_js(gui: Any) -> bool:
             _warn_once("plotly", "viser's plotly.js set-up is not as expected")
         return bool(getattr(original, "_robolab_guard", False))
     try:
-        _cached_plotly_js()
+        plotly_js()
     except Exception as exc:  # no plotly: viser raises its own ImportError on add_plotly
         _warn_once("plotly-js", f"plotly.min.js not readable ({exc})")
         return False
@@ -766,7 +768,7 @@ def share_plotly_js(gui: Any) -> bool:
 
     def add_plotly(*args: Any, **kwargs: Any) -> Any:
         if not gui._setup_plotly_js:
-            queue(_messages.RunJavascriptMessage(source=_cached_plotly_js()))
+            queue(_messages.RunJavascriptMessage(source=plotly_js()))
             gui._setup_plotly_js = True
         return original(*args, **kwargs)
 

@@ -40,6 +40,7 @@ __all__ = [
     "Player",
     "RobotView",
     "camera_for",
+    "load_urdf",
     "playback_rate",
     "resolve_robot",
 ]
@@ -79,6 +80,12 @@ _URDF_LOCK = threading.Lock()
 # Sessions share each robot's yourdfpy model (loaded once, meshes and all); ViserUrdf
 # mutates its configuration in update_cfg() and reads transforms back, so every use of a
 # shared model is serialised by this lock (held for microseconds per frame).
+
+
+def load_urdf(robot: Robot) -> None:
+    """Load ``robot``'s yourdfpy model and meshes (once: shared by every view of it)."""
+    with _URDF_LOCK:
+        robot.urdf  # noqa: B018  (a cached property: the load is the point)
 
 
 def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:

@@ -54,15 +54,14 @@ def warm_up(robot: Robot) -> None:
     from .arm_plan import arm_defaults, is_arm
     from .frames import FrameMaker
     from .model import DEFAULTS
-    from .scene import _URDF_LOCK
+    from .scene import load_urdf
 
     try:
-        with _URDF_LOCK:  # the lock RobotView holds around the shared yourdfpy model
-            robot.urdf  # noqa: B018  (a cached property: loads the meshes once)
+        load_urdf(robot)
     except RobolabError as exc:  # a robot that cannot be drawn says so in each session
         _log.warning("robolab: %s", exc)
     with contextlib.suppress(Exception):  # no plotly: the sessions say so themselves
-        guard._cached_plotly_js()
+        guard.plotly_js()
     inputs = {**DEFAULTS, "robot": robot.name}
     if is_arm(robot):
         inputs.update(arm_defaults(robot))
