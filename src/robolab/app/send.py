@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import msgspec
+from viser import _messages
 
 from .widgets import empty_plot
 
@@ -98,8 +99,6 @@ def set_wxyz(handle: Any, wxyz: Any) -> None:
     """Turn a scene node to the unit quaternion ``wxyz`` (w, x, y, z), as its ``wxyz`` setter
     would, without the setter's ``np.allclose`` against the pose it holds (~15 us, per
     joint and frame of every playing arm): the caller sends only joints that moved."""
-    from viser import _messages
-
     impl = handle._impl
     if impl.removed:
         return

@@ -8,7 +8,6 @@ response's two terms" is ticked for a PD design.
 
 from __future__ import annotations
 
-import functools
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -89,22 +88,18 @@ def _wire(memo: dict[str, tuple[Any, Any]], name: str, data: plots.PlotData | No
     return out
 
 
-@functools.lru_cache(maxsize=32)
-def _auto_of(name: str, style: plots.Style) -> tuple[bool, ...]:
-    # The chart's series are fixed per style: which of them set the auto range.
-    return tuple(plots.series_auto(_CHARTS[name](style)))
-
-
 _AUTO: dict[tuple[str, int], tuple[plots.Style, tuple[bool, ...]]] = {}
-"""(chart, id(style)) -> (the style, :func:`_auto_of`): hashing a Style (a dataclass in a
-dataclass) costs more than the rest of a lookup, and the styles are module constants."""
+"""(chart, id(style)) -> (the style, which of its series set the auto range): keyed by the
+style's id because hashing a Style (a dataclass in a dataclass) costs more than the rest of
+a lookup; the style is kept beside it, so an id reused by another style does not match."""
 
 
 def _auto(name: str, style: plots.Style) -> tuple[bool, ...]:
+    # The chart's series are fixed per style: which of them set the auto range.
     hit = _AUTO.get((name, id(style)))
     if hit is not None and hit[0] is style:
         return hit[1]
-    auto = _auto_of(name, style)
+    auto = tuple(plots.series_auto(_CHARTS[name](style)))
     _AUTO[(name, id(style))] = (style, auto)
     return auto
 
