@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import re
 
 import numpy as np
@@ -354,3 +356,68 @@ def test_exactly_singular_jacobian_stops_with_a_message(planar):
         theta0=[0.0, 0.0],
     )
     assert ok.ok
+
+
+def _same(a, b) -> bool:
+    a = np.asarray(a)
+    return np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
+def _ij_cases():
+    # (controller, derivative, gains scale, voltage limit [V], friction B_m, effort limit):
+    # P / PD / PID, both derivatives, with and without voltage clipping and friction, and a
+    # runaway (no effort limit, gains x 100).
+    return [
+        ("P", "error", 1.0, math.inf, 1e-5, None),
+        ("PD", "error", 1.0, math.inf, 1e-5, None),
+        ("PD", "error", 1.0, 3.0, 0.0, None),
+        ("PD", "measurement", 1.0, 5.0, 1e-5, None),
+        ("PID", "error", 1.0, math.inf, 1e-5, None),
+        ("PID", "measurement", 1.0, math.inf, 0.0, None),
+        ("PD", "error", 100.0, math.inf, 1e-5, math.inf),
+    ]
+
+
+@pytest.mark.parametrize("robot_name", ["planar", "panda", "single"])
+@pytest.mark.parametrize(("ctl", "derivative", "scale", "vlim", "bm", "limit"), _ij_cases())
+def test_inlined_independent_joint_loop_equals_the_law_loop(
+    request, robot_name, ctl, derivative, scale, vlim, bm, limit
+):
+    """The inlined independent-joint Euler loop gives exactly the per-step law's numbers."""
+    robot = request.getfixturevalue(robot_name)
+    rng = np.random.default_rng(abs(hash((robot_name, ctl, derivative, scale, vlim, bm))))
+    drives = [
+        arm.Drive(
+            gear_ratio=50.0 + 50.0 * j, viscous_friction=bm, voltage_limit=vlim, effort_limit=limit
+        )
+        for j in range(robot.nv)
+    ]
+    base = arm.IndependentJoint(controller=ctl, derivative=derivative)
+    gains = base.design(robot, drives, robot.home)
+    controller = arm.IndependentJoint(
+        controller=ctl,
+        derivative=derivative,
+        gains=tuple(
+            dataclasses.replace(g, Kp=g.Kp * scale, Kd=g.Kd * scale, Ki=g.Ki * scale) for g in gains
+        ),
+    )
+    for _ in range(3):
+        theta0 = robot.home + rng.uniform(-0.3, 0.3, robot.nv)
+        v0 = rng.uniform(-1.0, 1.0, robot.nv)
+        ref = arm.JointQuintic(theta0, theta0 + rng.uniform(-0.5, 0.5, robot.nv), duration=0.3)
+        sims = [
+            arm.Simulator(robot, controller, ref, drives=drives, theta0=theta0, v0=v0)
+            for _ in range(2)
+        ]
+        sims[1]._run_euler = sims[1]._run_euler_law  # the reference: one law call per step
+        for n in (1, 37, 150, 150):
+            a, b = (s.step(n) for s in sims)
+            for f in ("t", "q", "qd", "qdd", "tau", "command", "errors", "saturated"):
+                assert _same(getattr(a, f), getattr(b, f)), f
+            assert a.warnings == b.warnings
+            assert str(a.failure) == str(b.failure)
+            sa, sb = (s.state for s in sims)
+            assert _same(sa.q, sb.q) and _same(sa.qd, sb.qd) and _same(sa.tau, sb.tau)
+        assert (sims[0].failure is not None) == (limit is not None)  # the runaway diverged
+        final = [s.run(0.05) for s in sims]
+        assert _same(final[0].q, final[1].q) and _same(final[0].command, final[1].command)

@@ -8,13 +8,13 @@ to the browser inside one ``atomic()`` block. The sink is the arm pane's
 (:class:`robolab.app.panes.arm.ArmPane`); tests may pass their own.
 
 The ticks of every runner of a process are run by one shared :class:`_Ticker`: a small pool
-of daemon threads (:data:`TICKER_THREADS`, more while ticks are late, up to
-:data:`TICKER_MAX_THREADS`) taking the runner whose tick is due next from a queue. Fifteen
-threads each waking 30 times a second convoy on the interpreter lock (measured with 15
-runners: 0.67 ms CPU per frame against 0.48-0.54 ms for one thread ticking them all; in a
-30-student load test the slowest arm fell to 10 fps in 2 of 3 runs with a thread per arm,
-21-23 fps with the pool); a pool keeps the guarantees of a thread per runner: a
-runner is queued at most once and ticked by one thread at a time (so the simulator, which
+of daemon threads (:data:`TICKER_THREADS`, more while ticks are late because a slow tick
+holds a thread, up to :data:`TICKER_MAX_THREADS`) taking the runner whose tick is due next
+from a queue. Fifteen threads each waking 30 times a second convoy on the interpreter lock
+(measured with 15 runners: 0.67 ms CPU per frame against 0.48-0.54 ms for one thread ticking
+them all; in a 30-student load test the slowest arm fell to 10 fps in 2 of 3 runs with a
+thread per arm, 21-23 fps with the pool); a pool keeps the guarantees of a thread per
+runner: a runner is queued at most once and ticked by one thread at a time (so the simulator, which
 is not thread-safe, has exactly one user), and one student's slow tick (a re-plan, a long
 chunk) occupies one pool thread while the others serve everyone else.
 
@@ -64,7 +64,15 @@ from .arm_preview import chart_columns, error_labels, manipulability_along
 if TYPE_CHECKING:
     from ..arm import Robot
 
-__all__ = ["FPS", "TICKER_MAX_THREADS", "TICKER_THREADS", "ArmRunner", "Sink", "Tick"]
+__all__ = [
+    "FPS",
+    "TICKER_MAX_THREADS",
+    "TICKER_SLOW_TICK",
+    "TICKER_THREADS",
+    "ArmRunner",
+    "Sink",
+    "Tick",
+]
 
 _log = logging.getLogger("robolab.app")
 
@@ -92,7 +100,10 @@ ahead of the frame shown: 0.15 s at 1 kHz)."""
 TICKER_THREADS = 2
 """Threads ticking the arms of a process (one may be held by a slow tick)."""
 TICKER_MAX_THREADS = 4
-"""Threads at most: one more starts when a due tick waits longer than a frame."""
+"""Threads at most: one more starts when a due tick waits longer than a frame while a slow
+tick (:data:`TICKER_SLOW_TICK`) holds a thread."""
+TICKER_SLOW_TICK = 2.0 / FPS
+"""A tick running this long [s] holds its thread (a re-plan, a long chunk, a blocked push)."""
 TICKER_STANDBY = 0.015
 """Seconds a due tick waits for the first ticker thread before the next one takes it."""
 TICKER_IDLE_EXIT = 30.0
@@ -652,6 +663,7 @@ class _Ticker:
         self._threads = 0
         self._idle = 0
         self._names = itertools.count(1)
+        self._started: dict[int, float] = {}  # rank -> when its running tick started
 
     @property
     def threads(self) -> int:
@@ -734,11 +746,19 @@ class _Ticker:
                 self._idle -= 1
             runner._sched = "running"
             runner._rewake = False
-            # Every thread busy and this tick a frame late beyond this thread's standby: slow
-            # ticks hold the others (or the machine is overloaded); one more thread stands by.
+            # Every thread busy, this tick a frame late beyond this thread's standby and a
+            # slow tick holding a thread: one more thread stands by. Lateness alone means an
+            # overloaded CPU, where more threads only convoy on the interpreter lock (in
+            # 30-arm load tests the pool grew to 3-4 threads that never idled again).
             late = now - when - delay
-            if late > 1.0 / FPS and self._idle == 0 and self._threads < TICKER_MAX_THREADS:
+            if (
+                late > 1.0 / FPS
+                and self._idle == 0
+                and self._threads < TICKER_MAX_THREADS
+                and any(now - t0 > TICKER_SLOW_TICK for t0 in self._started.values())
+            ):
                 self._start_thread()
+            self._started[rank] = now
             return runner
 
     def _work(self, rank: int) -> None:
@@ -755,6 +775,7 @@ class _Ticker:
                 due, closed = None, False
             runner._tick_thread = 0
             with self._cond:
+                self._started.pop(rank, None)
                 if closed:
                     runner._sched = "done"
                     runner._finished.set()

@@ -124,6 +124,7 @@ class _IJLaw(Law):
         self._t1 = np.zeros(nv)
         self._qref: list[np.ndarray] = []
         self._vref: list[np.ndarray] = []
+        self._samples: JointSamples | None = None
 
     def reset(self) -> None:
         self._integral[:] = 0.0
@@ -133,6 +134,7 @@ class _IJLaw(Law):
         assert isinstance(samples, JointSamples)  # reference_kind "joint"
         self._qref = list(samples.q)
         self._vref = list(samples.qd)
+        self._samples = samples  # the simulator's inlined loops read the arrays
 
     def __call__(self, k, x, q, v, pq):
         e, u, t1 = self._e, self._u, self._t1

@@ -32,7 +32,15 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ParameterError, SimulationError, check_number
-from .controllers import Cartesian, ComputedTorque, IndependentJoint, Law, _CartesianLaw, _CTLaw
+from .controllers import (
+    Cartesian,
+    ComputedTorque,
+    IndependentJoint,
+    Law,
+    _CartesianLaw,
+    _CTLaw,
+    _IJLaw,
+)
 from .dynamics import Drive, drives_for
 from .robots import Robot
 from .trajectory import CartesianReference, CartesianSamples, JointReference, JointSamples
@@ -775,6 +783,14 @@ class Simulator:
     def _run_euler(self, n, rec, integrate_last):
         if isinstance(self._law, _CTLaw):
             return self._run_euler_ct(n, rec, integrate_last)
+        if type(self._law) is _IJLaw:
+            if self._robot.nv == 2 and not self._robot.has_continuous:
+                return self._run_euler_ij2(n, rec, integrate_last)
+            return self._run_euler_ij(n, rec, integrate_last)
+        return self._run_euler_law(n, rec, integrate_last)
+
+    def _run_euler_law(self, n, rec, integrate_last):
+        # Any law, called once per step (the reference the inlined loops must equal).
         law = self._law
         robot = self._robot
         M, views = self._buffers()
@@ -826,6 +842,186 @@ class Simulator:
             if msg is not None:
                 done = i + 1
                 break
+        return self._finish_euler(views, cur, n, done, msg, integrate_last)
+
+    def _run_euler_ij(self, n, rec, integrate_last):
+        # The independent-joint law inlined: the same operations, in the same order, as
+        # _IJLaw.__call__ followed by the voltage drive of _run_euler_law (so the same
+        # numbers, bit for bit: tests/arm/test_arm_simulate.py compares both loops on random
+        # states), minus a call, two copies and a temporary per step. The command is written
+        # straight into the record buffer, the previous error is swapped instead of copied;
+        # the law's own state (previous error, integral) is left as its calls would leave it.
+        law = self._law
+        assert isinstance(law, _IJLaw)
+        robot = self._robot
+        M, views = self._buffers()
+        m, d = self._plant, self._pdata
+        aba, dot = pin.aba, np.dot
+        world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
+        clip, mul, sub, add = _clip, np.multiply, np.subtract, np.add
+        nv = robot.nv
+        hi = self._lim
+        lo = -hi
+        fric = bool(np.any(self._Bp != 0.0))
+        tpv, bemf = self._tpv, self._bemf
+        vhi = self._vlim
+        vlo = -vhi
+        vclip = bool(np.any(np.isfinite(vhi)))
+        conv = robot.has_continuous
+        qref, vref = law._qref, law._vref
+        kp, kd, kd_dt, ki, ldt = law._kp, law._kd, law._kd_dt, law._ki, law._dt
+        measurement, pid = law._measurement, law._pid
+        integral = law._integral
+        e, t1 = law._e, law._t1
+        prev = law._e_prev
+        tau = np.empty(nv)
+        tmp = np.empty(nv)
+        k0, dt = self._k, self._dt
+        cur = 0
+        msg = None
+        done = n
+        for b0 in range(0, n, _CHECK_EVERY):
+            for i in range(b0, min(b0 + _CHECK_EVERY, n)):
+                z, _, _, q, v, _, fv, _, _, acc, u, pq = views[cur]
+                sub(qref[i + 1], q, out=e)
+                mul(kp, e, out=u)
+                if measurement:
+                    sub(vref[i + 1], v, out=t1)
+                    add(u, mul(kd, t1, out=t1), out=u)
+                else:
+                    # Backward difference of the error (see _IJLaw.__call__).
+                    if prev is None:
+                        prev = qref[i] - q
+                    sub(e, prev, out=t1)
+                    add(u, mul(kd_dt, t1, out=t1), out=u)
+                if pid:
+                    integral += e * ldt
+                    u += ki * integral
+                if not measurement:
+                    prev, e = e, prev  # this error is the next step's previous one
+                if vclip:
+                    clip(u, vlo, vhi, out=tau)
+                    mul(tau, tpv, out=tau)
+                else:
+                    mul(u, tpv, out=tau)
+                tau -= mul(bemf, v, out=tmp)  # N K_t (e_m - K_b N theta') / R
+                clip(tau, lo, hi, out=tau)
+                if fric:
+                    tau -= fv  # viscous friction N^2 B_m theta'
+                acc[:] = aba(m, d, pq, v, tau, world)
+                rec[i] = z
+                cur = 1 - cur
+                dot(M, z, out=views[cur][1])
+                if conv:
+                    self._pq[:] = robot.to_pinocchio(views[cur][3])
+            msg = self._divergence_of(views[cur][4], views[cur][2], (k0 + i + 1) * dt)
+            if msg is not None:
+                done = i + 1
+                break
+        if not measurement and prev is not None:
+            law._e_prev, law._e = prev, e
+        return self._finish_euler(views, cur, n, done, msg, integrate_last)
+
+    def _run_euler_ij2(self, n, rec, integrate_last):
+        # _run_euler_ij for two joints (the planar arm every student plays) in Python floats:
+        # on 2-element arrays each numpy call costs far more than its arithmetic. The same
+        # IEEE operations in the same order (Python floats round like numpy's float64; each
+        # clip is written as numpy's: NaN passes, ties keep the bound), so the same numbers
+        # bit for bit (tests/arm/test_arm_simulate.py). Integration stays numpy's product.
+        law = self._law
+        assert isinstance(law, _IJLaw) and law._samples is not None
+        M, views = self._buffers()
+        m, d = self._plant, self._pdata
+        aba, dot = pin.aba, np.dot
+        world = pin.Convention.WORLD  # same result as LOCAL, measurably cheaper in pin 3-4
+        hi0, hi1 = self._lim.tolist()
+        lo0, lo1 = (-self._lim).tolist()
+        fric = bool(np.any(self._Bp != 0.0))
+        tpv0, tpv1 = self._tpv.tolist()
+        bemf0, bemf1 = self._bemf.tolist()
+        vhi0, vhi1 = self._vlim.tolist()
+        vlo0, vlo1 = (-self._vlim).tolist()
+        vclip = bool(np.any(np.isfinite(self._vlim)))
+        qref = law._samples.q.tolist()
+        vref = law._samples.qd.tolist()
+        kp0, kp1 = law._kp.tolist()
+        kd0, kd1 = law._kd.tolist()
+        kdt0, kdt1 = law._kd_dt.tolist()
+        ki0, ki1 = law._ki.tolist()
+        ldt = law._dt
+        measurement, pid = law._measurement, law._pid
+        e_prev = law._e_prev
+        first = e_prev is None
+        p0, p1 = (0.0, 0.0) if e_prev is None else e_prev.tolist()
+        s0, s1 = law._integral.tolist()
+        tau = np.empty(2)
+        k0, dt = self._k, self._dt
+        cur = 0
+        msg = None
+        done = n
+        for b0 in range(0, n, _CHECK_EVERY):
+            for i in range(b0, min(b0 + _CHECK_EVERY, n)):
+                z, _, _, pq, v, _, _, _, _, acc, _, _ = views[cur]
+                q0, q1, v0, v1, _g0, _g1, f0, f1 = z[:8].tolist()
+                r0, r1 = qref[i + 1]
+                e0 = r0 - q0
+                e1 = r1 - q1
+                u0 = kp0 * e0
+                u1 = kp1 * e1
+                if measurement:
+                    w0, w1 = vref[i + 1]
+                    u0 = u0 + kd0 * (w0 - v0)
+                    u1 = u1 + kd1 * (w1 - v1)
+                else:
+                    if first:
+                        c0, c1 = qref[i]
+                        p0 = c0 - q0
+                        p1 = c1 - q1
+                        first = False
+                    u0 = u0 + kdt0 * (e0 - p0)
+                    u1 = u1 + kdt1 * (e1 - p1)
+                    p0, p1 = e0, e1
+                if pid:
+                    s0 = s0 + e0 * ldt
+                    s1 = s1 + e1 * ldt
+                    u0 = u0 + ki0 * s0
+                    u1 = u1 + ki1 * s1
+                z[14] = u0
+                z[15] = u1
+                if vclip:
+                    c0 = u0 if (u0 > vlo0 or u0 != u0) else vlo0
+                    c0 = c0 if (c0 < vhi0 or c0 != c0) else vhi0
+                    c1 = u1 if (u1 > vlo1 or u1 != u1) else vlo1
+                    c1 = c1 if (c1 < vhi1 or c1 != c1) else vhi1
+                    t0 = c0 * tpv0
+                    t1 = c1 * tpv1
+                else:
+                    t0 = u0 * tpv0
+                    t1 = u1 * tpv1
+                t0 = t0 - bemf0 * v0  # N K_t (e_m - K_b N theta') / R
+                t1 = t1 - bemf1 * v1
+                t0 = t0 if (t0 > lo0 or t0 != t0) else lo0
+                t0 = t0 if (t0 < hi0 or t0 != t0) else hi0
+                t1 = t1 if (t1 > lo1 or t1 != t1) else lo1
+                t1 = t1 if (t1 < hi1 or t1 != t1) else hi1
+                if fric:
+                    t0 = t0 - f0  # viscous friction N^2 B_m theta'
+                    t1 = t1 - f1
+                tau[0] = t0
+                tau[1] = t1
+                acc[:] = aba(m, d, pq, v, tau, world)
+                rec[i] = z
+                cur = 1 - cur
+                dot(M, z, out=views[cur][1])
+            msg = self._divergence_of(views[cur][4], views[cur][2], (k0 + i + 1) * dt)
+            if msg is not None:
+                done = i + 1
+                break
+        if not measurement and not first:
+            if law._e_prev is None:
+                law._e_prev = np.empty(2)
+            law._e_prev[:] = (p0, p1)
+        law._integral[:] = (s0, s1)
         return self._finish_euler(views, cur, n, done, msg, integrate_last)
 
     def _run_euler_ct(self, n, rec, integrate_last):
