@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from robolab.app.workers import reuse_port_supported
+from robolab.app.workers import cpus_for, reuse_port_supported
 
 pytestmark = pytest.mark.skipif(not reuse_port_supported(), reason="needs Linux SO_REUSEPORT")
 
@@ -91,8 +91,22 @@ def established(pid: int, port: int) -> int:
     return n
 
 
+def allowed_cpus(pid: int) -> set[int]:
+    """The cores process ``pid`` may run on (its main thread's affinity, from /proc)."""
+    return os.sched_getaffinity(pid)
+
+
+def test_cpus_for_gives_each_worker_a_core_of_its_own_or_none() -> None:
+    """Enough cores: one each, in order; too few: no worker is pinned."""
+    assert cpus_for(2, [0, 1]) == [0, 1]
+    assert cpus_for(1, [5, 7]) == [5]
+    assert cpus_for(3, [0, 1]) == [None, None, None]
+    assert cpus_for(2, []) == [None, None]
+
+
 def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool]) -> None:
-    """Both workers listen on the printed port and both hold students' connections."""
+    """Both workers listen on the printed port, both hold students' connections, and each
+    runs on a core of its own (when the machine has two)."""
     from robolab.tools.bench_arm_studio import HeadlessClient
 
     proc = serve("--port", "0", "--workers", "2")
@@ -103,6 +117,13 @@ def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool
         (port,) = (int(p) for p in re.findall(r"Open http://127\.0\.0\.1:(\d+)/", text))
         pids = workers_of(proc.pid)
         assert len(pids) == 2
+        expected = cpus_for(2)
+        if None in expected:
+            assert "sharing the cores" in text
+            assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in pids)
+        else:
+            assert "each on a core of its own" in text
+            assert sorted(c for p in pids for c in allowed_cpus(p)) == sorted(expected)
         # 16 students: the kernel spreads them; all on one of two workers would be 2^-15.
         clients = [HeadlessClient(f"http://127.0.0.1:{port}/") for _ in range(16)]
         assert wait_until(lambda: all(c.counts()[0] > 0 for c in clients))
@@ -120,17 +141,21 @@ def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool
 def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced(
     wait_until: Callable[..., bool],
 ) -> None:
-    """A killed worker comes back; after Ctrl-C no worker process is left."""
-    proc = serve("--port", "0", "--workers", "2")
+    """A killed worker comes back; after Ctrl-C no worker process is left. With --no-pin
+    every worker, the new one too, may run on every core the server may use."""
+    proc = serve("--port", "0", "--workers", "2", "--no-pin")
     try:
-        read_until(proc, "Press Ctrl-C")
+        text = "\n".join(read_until(proc, "Press Ctrl-C"))
+        assert "Serving with 2 studio processes (sharing the cores)" in text
         first = workers_of(proc.pid)
         assert len(first) == 2
+        assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in first)
         os.kill(first[0], signal.SIGKILL)
         assert wait_until(
             lambda: len(workers_of(proc.pid)) == 2 and first[0] not in workers_of(proc.pid)
         )
         now = workers_of(proc.pid)
+        assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in now)
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)

@@ -57,6 +57,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "more cores for a large class. 1 runs everything in this process.",
     )
     parser.add_argument(
+        "--no-pin",
+        dest="pin",
+        action="store_false",
+        help="with several workers, let the scheduler move them between cores (default: each "
+        "worker stays on a core of its own when there are enough cores; its threads then hand "
+        "the interpreter lock over without crossing cores)",
+    )
+    parser.add_argument(
         "--lesson",
         default=None,
         metavar="ID",
@@ -115,7 +123,7 @@ class _Running:
             lesson=args.lesson,
             extra=klass.studio_options(),
         )
-        self.pool = Workers(opts, workers)
+        self.pool = Workers(opts, workers, pin=getattr(args, "pin", True))
         self.port, self.port_moved = self.pool.port, self.pool.port_moved
 
     def url(self, host: str) -> str:
@@ -162,7 +170,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"robolab serve: port {args.port} is busy; using port {studio.port} instead.")
     print(f"robolab studio is running. Open {studio.url(args.host)} in a browser.")
     if workers > 1:
-        print(f"Serving with {workers} studio processes (one per core), each student in one.")
+        pool = getattr(studio, "pool", None)
+        pinned = pool is not None and all(c is not None for c in pool.cpus)
+        where = "each on a core of its own" if pinned else "sharing the cores"
+        print(f"Serving with {workers} studio processes ({where}), each student in one.")
     if args.host in ("0.0.0.0", ""):
         lan = [f"http://{a}:{studio.port}/" for a in lan_addresses()]
         if lan:

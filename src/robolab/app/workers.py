@@ -21,6 +21,17 @@ The parent process reserves the port first (a bound, non-listening socket with
 makes the next port be tried, as viser does), starts the workers, waits for each to listen,
 restarts one that dies, and on Ctrl-C or SIGTERM stops them all. Linux only (where
 ``SO_REUSEPORT`` balances connections); elsewhere ``--workers`` is 1.
+
+Why each worker runs on a core of its own (:func:`cpus_for`, ``robolab serve --no-pin`` to
+leave it to the scheduler): a worker's threads (viser's event loop, the compute threads, the
+arm ticker) take turns on one interpreter lock, and numpy hands the lock back around most of
+its small operations. When the kernel spreads those threads over two cores, every hand-over
+is a wake-up on the other core with the frame's data in the first core's cache: the same
+frames cost more CPU and wait longer. Measured with ``robolab loadtest --clients 30`` on
+this 2-core machine, alternating runs (issue 11 note): p95 latency 39-78 ms pinned (5 of 6
+runs; 109 ms in one) against 85-130 ms unpinned, slowest student 18.3-19.9 against
+11.6-17.7 plot updates/s. A process on one core loses nothing it had: its Python code never
+ran on two cores at once.
 """
 
 from __future__ import annotations
@@ -38,7 +49,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["WorkerOptions", "Workers", "default_workers", "reuse_port_supported"]
+__all__ = ["WorkerOptions", "Workers", "cpus_for", "default_workers", "reuse_port_supported"]
 
 _log = logging.getLogger("robolab.app")
 
@@ -57,6 +68,31 @@ def default_workers() -> int:
     except (AttributeError, OSError):
         n = os.cpu_count() or 1
     return max(1, n)
+
+
+def _usable_cpus() -> list[int]:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return []
+
+
+def cpus_for(count: int, cpus: list[int] | None = None) -> list[int | None]:
+    """The core each of ``count`` workers runs on: a core of its own from ``cpus`` (default:
+    the cores this process may use) when there are at least ``count`` of them, else None for
+    every worker (more workers than cores: the scheduler shares the cores out)."""
+    cpus = _usable_cpus() if cpus is None else list(cpus)
+    if count < 1 or len(cpus) < count:
+        return [None] * max(count, 0)
+    return list(cpus[:count])
+
+
+def _pin(cpu: int) -> None:
+    # Before the studio starts any thread: every thread of the process inherits the core.
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError) as exc:  # a container that forbids it: serve unpinned
+        _log.warning("robolab: could not keep this worker on core %d (%s)", cpu, exc)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,13 +129,18 @@ def _reuse_port_everywhere() -> None:
     wss.serve = shared  # type: ignore[assignment, misc]
 
 
-def _worker_main(opts: WorkerOptions, ready: Any, index: int, parent: int) -> None:
+def _worker_main(
+    opts: WorkerOptions, ready: Any, index: int, parent: int, cpu: int | None = None
+) -> None:
     """A worker process: one studio on the shared port until SIGTERM (or its parent is
-    gone: a killed ``robolab serve`` must not leave studios behind)."""
+    gone: a killed ``robolab serve`` must not leave studios behind), on core ``cpu`` only
+    when given (:func:`cpus_for`)."""
     stop = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     logging.basicConfig(level=logging.WARNING, format=f"robolab worker {index}: %(message)s")
+    if cpu is not None:
+        _pin(cpu)
     try:
         _reuse_port_everywhere()
         from .server import Studio
@@ -159,7 +200,9 @@ def _reserve(host: str, port: int) -> socket.socket:
 class Workers:
     """N studio processes sharing one port (see the module docstring)."""
 
-    def __init__(self, opts: WorkerOptions, count: int, *, timeout: float = 120.0) -> None:
+    def __init__(
+        self, opts: WorkerOptions, count: int, *, timeout: float = 120.0, pin: bool = True
+    ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
         if not reuse_port_supported():
@@ -180,6 +223,8 @@ class Workers:
         """The options every worker runs with (the port actually used)."""
         self.count = count
         """Number of worker processes."""
+        self.cpus: list[int | None] = cpus_for(count) if pin else [None] * count
+        """The core each worker runs on (None: wherever the scheduler puts it)."""
         self._ctx = mp.get_context("spawn")  # a fresh interpreter: no threads forked
         self._ready = self._ctx.Queue()
         self._procs: list[Any] = [None] * count
@@ -212,7 +257,7 @@ class Workers:
     def _start(self, i: int) -> None:
         p = self._ctx.Process(
             target=_worker_main,
-            args=(self.opts, self._ready, i, os.getpid()),
+            args=(self.opts, self._ready, i, os.getpid(), self.cpus[i]),
             name=f"robolab-worker-{i}",
         )
         p.daemon = True
