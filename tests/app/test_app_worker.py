@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 from robolab.app.worker import CoalescingWorker
 
@@ -100,3 +101,63 @@ def test_close_stops_the_thread_and_ignores_later_wakes() -> None:
     w.wake()
     assert calls == [1]
     assert not w.wait_idle(0.01)  # closed: reports False instead of pretending idle
+
+
+def _tracked(pool_overlap: float, n: int, block: threading.Event | None = None):
+    """n workers on a two-thread pool whose jobs record how many jobs run at once."""
+    from robolab.app.worker import ComputePool
+
+    pool = ComputePool(2, name="test-turns", overlap=pool_overlap)
+    lock = threading.Lock()
+    state = {"now": 0, "most": 0}
+    started = [threading.Event() for _ in range(n)]
+
+    def make(i: int):
+        def job() -> None:
+            with lock:
+                state["now"] += 1
+                state["most"] = max(state["most"], state["now"])
+            started[i].set()
+            if block is not None and i == 0:
+                block.wait(60)
+            else:
+                time.sleep(0.002)  # lets another thread run meanwhile, were it allowed to
+            with lock:
+                state["now"] -= 1
+
+        return job
+
+    workers = [CoalescingWorker(make(i), pool=pool) for i in range(n)]
+    return workers, state, started
+
+
+def test_a_pool_runs_young_jobs_one_at_a_time() -> None:
+    """With jobs younger than the overlap time, two threads never run two jobs at once."""
+    workers, state, _started = _tracked(60.0, 40)
+    try:
+        for _round in range(5):
+            for w in workers:
+                w.wake()
+            for w in workers:
+                assert w.wait_idle(60)
+        assert sum(w.runs for w in workers) >= 40
+        assert state["most"] == 1
+    finally:
+        for w in workers:
+            w.close()
+
+
+def test_a_long_job_lets_the_second_thread_start_after_the_overlap_time() -> None:
+    """A job still running after the overlap time does not hold up the other sessions."""
+    block = threading.Event()
+    workers, state, started = _tracked(0.05, 2, block)
+    try:
+        workers[0].wake()
+        assert started[0].wait(60)
+        workers[1].wake()
+        assert started[1].wait(60), "the second job waited for the long one to end"
+        assert state["most"] == 2
+    finally:
+        block.set()
+        for w in workers:
+            w.close()

@@ -19,6 +19,15 @@ first-in first-out queue of the sessions that have a wake pending. A session is 
 queue at most once and never runs on two threads at once; after its run, a session woken
 again goes to the back, so 30 students dragging share the threads round-robin and none
 waits for more than one run of each other session.
+
+Why the threads take turns (:data:`COMPUTE_OVERLAP`): two threads of one process running
+frames at once on two cores fight over the interpreter lock at every numpy call that hands
+it back, and each frame then cost up to twice the CPU of a frame run alone (issue 11:
+``compute_single`` of the load test's drag, 1 vs 2 threads unpinned: 0.92 vs 1.67-2.26 ms
+of CPU per frame in the bad runs; with one lock around each frame 1.04-1.21 ms). So a
+thread starts a job only when no other job of this process started less than
+``overlap`` seconds ago: short frames run one after the other, and a long run (a robot
+switch, an arm preview) still holds the others up for no more than ``overlap``.
 """
 
 from __future__ import annotations
@@ -27,9 +36,10 @@ import collections
 import logging
 import os
 import threading
+import time
 from collections.abc import Callable
 
-__all__ = ["COMPUTE_THREADS", "CoalescingWorker", "ComputePool"]
+__all__ = ["COMPUTE_OVERLAP", "COMPUTE_THREADS", "CoalescingWorker", "ComputePool"]
 
 _log = logging.getLogger(__name__)
 
@@ -38,12 +48,32 @@ COMPUTE_THREADS = max(1, int(os.environ.get("ROBOLAB_COMPUTE_THREADS", "2") or 2
 one session's long run (a robot switch, an arm simulation) does not hold up the others,
 and two CPU-bound threads contend far less than thirty."""
 
+COMPUTE_OVERLAP = max(0.0, float(os.environ.get("ROBOLAB_COMPUTE_OVERLAP_MS", "20") or 20) / 1e3)
+"""How long a job runs before a second compute thread of the process may start another [s]
+(``ROBOLAB_COMPUTE_OVERLAP_MS``; 0: the threads never wait for each other). See the module
+docstring: a frame takes a few milliseconds, an arm preview tens to hundreds."""
+
 
 class ComputePool:
     """Threads that run the pending jobs of many :class:`CoalescingWorker` in turn."""
 
-    def __init__(self, threads: int = COMPUTE_THREADS, *, name: str = "robolab-compute") -> None:
-        self._cond = threading.Condition()
+    def __init__(
+        self,
+        threads: int = COMPUTE_THREADS,
+        *,
+        name: str = "robolab-compute",
+        overlap: float = COMPUTE_OVERLAP,
+    ) -> None:
+        lock = threading.RLock()
+        self._cond = threading.Condition(lock)
+        """The workers' state (shared with every :class:`CoalescingWorker` of the pool)."""
+        # Why a second condition on the same lock: the pool's threads wait on it for a job
+        # and for their turn, so the notify_all that ends every run (for wait_idle and
+        # close) does not wake an idle thread to take the next job from the thread that
+        # just finished one (a hand-over to another core for nothing).
+        self._work = threading.Condition(lock)
+        self._overlap = float(overlap)
+        self._started: dict[int, float] = {}  # thread id -> start of its job [monotonic s]
         self._queue: collections.deque[CoalescingWorker] = collections.deque()
         self._threads = [
             threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True)
@@ -57,12 +87,24 @@ class ComputePool:
         """Number of compute threads."""
         return len(self._threads)
 
-    def _enqueue(self, w: CoalescingWorker) -> None:
+    @property
+    def overlap(self) -> float:
+        """Age of a running job after which another thread may start one [s]."""
+        return self._overlap
+
+    def _enqueue(self, w: CoalescingWorker, *, notify: bool = True) -> None:
         # Called with self._cond held (the workers share the pool's lock).
         if not w._queued and not w._running and not w._closed:
             w._queued = True
             self._queue.append(w)
-            self._cond.notify()
+            if notify:
+                self._work.notify()
+
+    def _turn_in(self) -> float:
+        """Seconds until this thread may start a job (<= 0: now); with the lock held."""
+        if not self._started or self._overlap <= 0:
+            return 0.0
+        return max(self._started.values()) + self._overlap - time.monotonic()
 
     def _loop(self) -> None:
         while True:
@@ -71,8 +113,18 @@ class ComputePool:
             self._run_one()
 
     def _run_one(self) -> None:
+        me = threading.get_ident()
         with self._cond:
-            self._cond.wait_for(lambda: bool(self._queue))
+            while True:
+                if not self._queue:
+                    self._work.wait()
+                    continue
+                wait = self._turn_in()
+                if wait <= 0:
+                    break
+                # Another thread's job is young: wait for it to end (this thread then finds
+                # the queue empty or that thread's next job) or to turn long.
+                self._work.wait(wait)
             w = self._queue.popleft()
             w._queued = False
             if w._closed or not w._pending:
@@ -81,17 +133,21 @@ class ComputePool:
             w._pending = False
             w._running = True
             w._thread = threading.current_thread()
+            self._started[me] = time.monotonic()
         try:
             w._job()
         except Exception:  # the job reports its own errors; this is a last resort
             _log.exception("robolab worker job failed")
         finally:
             with self._cond:
+                del self._started[me]
                 w._running = False
                 w._thread = None
                 w._runs += 1
                 if w._pending:
-                    self._enqueue(w)  # woken during the run: to the back of the queue
+                    # Woken during the run: to the back of the queue, taken by this thread
+                    # (it is about to look for a job) unless the queue holds older ones.
+                    self._enqueue(w, notify=False)
                 self._cond.notify_all()
 
 
