@@ -116,3 +116,54 @@ def test_set_wxyz_sends_what_the_setter_sends() -> None:
             set_wxyz(b, (1.0, 0.0, 0.0))
     finally:
         server.stop()
+
+
+def test_local_only_drops_the_echo_of_a_tab_input_and_keeps_a_shared_one() -> None:
+    """A tab's own slider edit reaches its callback without viser queueing an echo for it;
+    a slider of the shared server GUI keeps its echo to the other tabs."""
+    import contextlib
+    import io
+    import time
+
+    import viser
+
+    from robolab.tools.hostile import ProtocolClient
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    client = ProtocolClient(f"http://127.0.0.1:{server.get_port()}")
+    try:
+        deadline = time.monotonic() + 60
+        while not server.get_clients():
+            assert time.monotonic() < deadline, "the tab never connected"
+            time.sleep(0.02)
+        tab = next(iter(server.get_clients().values()))
+        echoes: list = []
+        real = tab._websock_connection.queue_message
+
+        def spy(message: object) -> None:
+            if getattr(message, "excluded_self_client", None) is not None:
+                echoes.append(message)
+            real(message)
+
+        tab._websock_connection.queue_message = spy  # type: ignore[method-assign]
+        shared = server.gui.add_slider("shared", 0.0, 10.0, 0.1, 1.0)
+        before = tab.gui.add_slider("before", 0.0, 10.0, 0.1, 1.0)
+        after = tab.gui.add_slider("after", 0.0, 10.0, 0.1, 1.0)
+        assert callbacks.local_only(after)
+        assert not callbacks.local_only(shared)
+        assert shared._impl.sync_cb is not None
+        seen: list[str] = []
+        done = threading.Event()
+        for h in (before, after):
+            h.on_update(lambda e: (seen.append(e.target.label), done.set()))
+        for h in (before, after):
+            done.clear()
+            client.edit(h._impl.uuid, 2.5)
+            assert done.wait(30), f"the edit of {h.label!r} never reached its callback"
+        assert seen == ["before", "after"]
+        assert before.value == after.value == 2.5
+        assert [m.uuid for m in echoes] == [before._impl.uuid]
+    finally:
+        client.close()
+        server.stop()

@@ -26,7 +26,7 @@ from collections.abc import Callable
 from concurrent.futures import Executor, Future
 from typing import Any, TypeVar
 
-__all__ = ["InlineCallbacks", "inline", "install"]
+__all__ = ["InlineCallbacks", "inline", "install", "local_only"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -69,4 +69,23 @@ def install(gui: Any) -> bool:
         return False
     if not isinstance(pool, InlineCallbacks):
         gui._thread_executor = InlineCallbacks(pool)
+    return True
+
+
+def local_only(handle: Any) -> bool:
+    """Stop viser from echoing ``handle``'s browser edits to "the other clients" when the
+    handle belongs to one tab (it was made on ``client.gui``); whether it was stopped.
+
+    viser queues every edit of an input again, as an update for every client but the sender
+    (``sync_cb``, for GUIs shared by all tabs). On a tab's own GUI that message goes into
+    the sender's own queue, where its sender-exclusion drops it, after a buffer push and an
+    event-loop wake-up: ~10 us per slider event for nothing (issue 11, measured with one
+    slider on viser 1.1.1). A handle of the shared ``server.gui`` keeps its echo."""
+    from viser import ClientHandle
+
+    impl = getattr(handle, "_impl", None)
+    owner = getattr(getattr(impl, "gui_api", None), "_owner", None)
+    if impl is None or not isinstance(owner, ClientHandle):
+        return False
+    impl.sync_cb = None
     return True

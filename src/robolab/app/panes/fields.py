@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..callbacks import local_only
 from ..widgets import LogField, input_widget
 from . import Host
 
@@ -17,6 +18,8 @@ def add_field(host: Host, key: str, values: dict[str, Any]) -> LogField:
     # inline: recording a value never blocks (robolab.app.callbacks)
     f.text.on_update(host.safe(lambda _e: _from_field(host, f, True), inline=True))
     f.slider.on_update(host.safe(lambda _e: _from_field(host, f, False), inline=True))
+    local_only(f.text)
+    local_only(f.slider)
     return f
 
 
@@ -36,6 +39,7 @@ def add_input(host: Host, key: str, values: dict[str, Any], **kw: Any) -> Any:
             host.record(key, h.value)
 
     h.on_update(host.safe(changed, inline=True))
+    local_only(h)
     return h
 
 
