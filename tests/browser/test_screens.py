@@ -10,6 +10,7 @@ What each case checks once the View pane has laid the page out for the window:
   and shows the robot; the tracking-error chart's labels (the issue's clipped "-0.005") fit;
 - 390x844: one column, controls above the plots above the 3D view, nothing wider than the
   phone, the robot drawn once scrolled to;
+- 800x900: one column (controls above the Design panel) left of the 3D view;
 - presentation mode (``?present=1``): larger axis type and thicker lines in the page.
 
 And on every chart shown, no tick label is clipped: each uPlot label's text box (measured
@@ -29,6 +30,7 @@ from PIL import Image
 from test_visual import check_against_baseline
 
 from robolab.app import plots
+from robolab.app.layout import REGION_CHROME as REGION
 from robolab.app.layout import Layout
 from robolab.tools import browser as br
 
@@ -282,6 +284,29 @@ def test_a_phone_gets_one_readable_column(
     assert b["canvas"][3] - b["canvas"][1] == pytest.approx(lay.canvas_height, abs=2)
     _assert_labels_fit(page, {"Step response", "root locus"})
     check_against_baseline(failure_dir, page, "screen_390x844")
+    assert session.internal_errors == []
+
+
+@pytest.mark.browser
+def test_a_narrow_window_gets_one_column_beside_the_3d_view(
+    chromium: Any, make_studio: Any, pages: list[Any]
+) -> None:
+    """At 800x900 (a window too narrow for two panels beside a third of 3D) the controls
+    and the Design panel share one column on the left, the 3D view keeps the rest."""
+    page, session, lay = _open(pages, chromium, make_studio(None), (800, 900), "column")
+    robot, _total = br.robot_pixels(page)
+    assert robot > 300
+    b = page.evaluate(_BOXES_JS)
+    step = b["charts"]["Step response"]
+    print(f"\n800x900: layout {lay}; specs {b['specs']}, locus {b['locus']}, canvas {b['canvas']}")
+    assert b["scrollWidth"] <= 800
+    # one column: the spec controls above the plots, both left of the 3D view
+    assert b["specs"][1] < b["locus"][1] < step["canvas"][1]
+    column_right = max(b["specs"][2], b["locus"][2], step["canvas"][2])
+    assert column_right <= lay.left_width + REGION + 0.5
+    assert b["canvas"][0] >= column_right - 0.5
+    assert b["canvas"][2] - b["canvas"][0] == pytest.approx(lay.canvas_width, abs=2)
+    _assert_labels_fit(page, {"Step response", "root locus"})
     assert session.internal_errors == []
 
 
