@@ -27,9 +27,9 @@ import numpy as np
 
 from ..errors import AnalysisError, ParameterError, check_number
 from .design import Gains
+from .locus import N_GAINS_RANGE, _trimmed, check_n_gains, pmul, root_locus_quiet, rootlist
 from .locus import Asymptotes as Asymptotes
 from .locus import Locus as Locus
-from .locus import _trimmed, check_n_gains, pmul, root_locus_quiet, rootlist
 from .motor import Motor, Plant
 from .response import (
     T_FINAL_MAX,
@@ -44,7 +44,7 @@ from .response import (
     modal_eval_grids,
     modal_eval_quiet,
     modal_exact,
-    peak_of,
+    peak_at,
     plant_model,
     simulate,
     step_metrics,
@@ -66,11 +66,9 @@ __all__ = [
 N_SAMPLES_RANGE = (10, 100_000)
 """Allowed number of time samples."""
 
-# The ufunc reductions behind ndarray.all/max/min, called directly: the methods reach them
-# through numpy's Python-level wrappers, ~1 us a call on this machine (analyze() is timed).
+# The ufunc reduction behind ndarray.all, called directly: the method reaches it through
+# numpy's Python-level wrapper, ~1 us a call on this machine (analyze() is timed).
 _all = np.logical_and.reduce
-_max = np.maximum.reduce
-_min = np.minimum.reduce
 
 
 _NAN_METRICS = StepMetrics(
@@ -200,20 +198,30 @@ def _analyze(
         raise AnalysisError(f"system must be a Plant or a Motor (got {type(system).__name__})")
     if not isinstance(full, bool):
         raise ParameterError(f"full must be True or False (got {full!r})", "full")
-    n_gains = check_n_gains(n_gains)
-    n = _check_n_samples(n_samples)
+    # the checks' own fast path for the usual plain ints (the same ranges)
+    if not (type(n_gains) is int and N_GAINS_RANGE[0] <= n_gains <= N_GAINS_RANGE[1]):
+        n_gains = check_n_gains(n_gains)
+    if type(n_samples) is int and N_SAMPLES_RANGE[0] <= n_samples <= N_SAMPLES_RANGE[1]:
+        n = n_samples
+    else:
+        n = _check_n_samples(n_samples)
     if t_final is not None:
         t_final = check_number("t_final", t_final, unit="s", high=T_FINAL_MAX)
 
     model = plant_model(system, full)
-    num, den, char, dnum = loop_polys(model, gains)
+    kn, kd = controller_polys(gains)
+    num, den, char, dnum = loop_polys(model, gains, kn, kd)
     # roots(char) and roots(num) as lists of Python complex (tiny: plain Python is faster)
     pole_list = rootlist(_trimmed(char))
     zero_list = rootlist(_trimmed(num))
-    poles = np.array(pole_list, dtype=complex)
     if not (all(map(cmath.isfinite, pole_list)) and all(map(cmath.isfinite, zero_list))):
         raise AnalysisError("the closed-loop poles are not finite: check the motor and gains")
-    stable = bool(char[-1] != 0.0 and all(p.real < 0.0 for p in pole_list))
+    stable = char[-1] != 0.0
+    if stable:
+        for p in pole_list:
+            if not p.real < 0.0:
+                stable = False
+                break
     warnings: list[str] = []
     if not num:
         warnings.append("all controller gains are zero: there is no feedback, the loop is open")
@@ -231,11 +239,11 @@ def _analyze(
         )
 
     locus = root_locus_quiet(
-        num, den, n_gains=n_gains, design_roots=poles, open_loop_zeros=zero_list
+        num, den, n_gains=n_gains, design_roots=pole_list, open_loop_zeros=zero_list
     )
 
     # every response as an exact sum of modes when the poles allow it, else exact ZOH
-    vnum = pmul(controller_polys(gains)[0], model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
+    vnum = pmul(kn, model.den)  # E_m/Theta_d = N_K D_G / P (176.11)
     nums = [num, vnum, dnum]
     modes = modal_coefficients(pole_list, char, nums)
 
@@ -243,7 +251,7 @@ def _analyze(
     if t_final is None:
         k_resp = 2 if stable else 1
         finals = [y_final if stable else 1.0, d_final][:k_resp]
-        grid_poles, amps = grid_modes(modes, poles, char, [0, 2][:k_resp], [num, dnum][:k_resp])
+        grid_poles, amps = grid_modes(modes, pole_list, char, [0, 2][:k_resp], [num, dnum][:k_resp])
         times, cap = choose_t_final(grid_poles, amps, finals, n)
         t_ref = min(times[0], T_FINAL_MAX)
         t_dist = min(times[1], T_FINAL_MAX) if stable else t_ref
@@ -328,8 +336,10 @@ def _analyze(
 
     # -- voltage: the regular part of e_m; the impulse K_D at t = 0 is reported apart ------
     e, de = val[1], der[1]
-    sign = 1.0 if _max(e) >= -_min(e) else -1.0
-    _, e_pk = peak_of(t, e, de, sign, exact_for(1, t_ref))
+    # sign = 1 if max(e) >= -min(e), from the sample extremes peak_of would look up again
+    i_hi, i_lo = int(e.argmax()), int(e.argmin())
+    sign = 1.0 if e.item(i_hi) >= -e.item(i_lo) else -1.0
+    _, e_pk = peak_at(t, e, de, i_hi if sign > 0 else i_lo, sign, exact_for(1, t_ref))
     voltage = Voltage(t=t, e=e, impulse=gains.Kd, peak=abs(e_pk))
 
     # -- load disturbance ---------------------------------------------------------------
@@ -346,8 +356,9 @@ def _analyze(
                 rows_d = simulate(loop_model(model, gains), t_dist, n, ("dist",))[:2, :, 0]
         _finite("disturbance response", rows_d)
         yd, dyd = rows_d[0], rows_d[1]
-    sign = 1.0 if _max(yd) >= -_min(yd) else -1.0
-    d_tpk, d_pk = peak_of(td, yd, dyd, sign, exact_for(2, t_dist))
+    i_hi, i_lo = int(yd.argmax()), int(yd.argmin())
+    sign = 1.0 if yd.item(i_hi) >= -yd.item(i_lo) else -1.0
+    d_tpk, d_pk = peak_at(td, yd, dyd, i_hi if sign > 0 else i_lo, sign, exact_for(2, t_dist))
     disturbance = Disturbance(
         t=td,
         y=yd,

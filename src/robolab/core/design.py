@@ -14,7 +14,7 @@ unity feedback with the target 176.17 (times ``s + d`` for PID, 176.48):
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -72,12 +72,15 @@ class Gains:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("Kp", "Kd", "Ki"):
+            value = getattr(self, name)
+            # check_number's own result for a float in range is the float itself (the design
+            # builds a Gains or two on every slider event)
+            if type(value) is float and -_GAIN_LIMIT <= value <= _GAIN_LIMIT:
+                continue
             set_(
                 self,
                 name,
-                check_number(
-                    name, getattr(self, name), low=-_GAIN_LIMIT, low_open=False, high=_GAIN_LIMIT
-                ),
+                check_number(name, value, low=-_GAIN_LIMIT, low_open=False, high=_GAIN_LIMIT),
             )
         if self.controller is None:
             name = "PID" if self.Ki != 0.0 else ("PD" if self.Kd != 0.0 else "P")
@@ -89,7 +92,7 @@ class Gains:
                 raise DesignError("a PD controller has Ki = 0")
         set_(self, "controller", name)
         set_(self, "warnings", tuple(self.warnings))
-        set_(self, "target_poles", tuple(complex(p) for p in self.target_poles))
+        set_(self, "target_poles", tuple(map(complex, self.target_poles)))
 
     @property
     def num(self) -> np.ndarray:
@@ -108,22 +111,24 @@ class Gains:
         """Zeros of K(s), which are the closed-loop zeros under unity feedback (176.30, 176.46).
 
         Computed once per Gains (the design, its warnings and the readout all ask)."""
-        num = self.num
-        scale = float(np.max(np.abs(num)))
+        # self.num's coefficients as Python floats (the same divisions as the array's; the
+        # gains are finite, so max() finds np.max's maximum)
+        cs = (self.Kd, self.Kp, self.Ki) if self.controller == "PID" else (self.Kd, self.Kp)
+        scale = max(map(abs, cs))
         if scale == 0.0:
             return ()
-        num = num / scale
+        num = [c / scale for c in cs]
         # Leading coefficients below 1e-300 of the largest (a denormal K_D, say) are zeros at
         # infinity: dropping them keeps np.roots' companion matrix finite.
-        while num.size > 1 and abs(num[0]) < 1e-300:
-            num = num[1:]
-        if num.size <= 1:
+        while len(num) > 1 and abs(num[0]) < 1e-300:
+            del num[0]
+        if len(num) <= 1:
             return ()
         # Degree 1 or 2: the closed forms of the locus module (np.roots' companion matrix and
         # eigenvalue call cost 60 us of a 1 ms studio frame; the oracle tests compare both).
         from .locus import rootlist
 
-        return tuple(rootlist(tuple(float(c) for c in num)))
+        return tuple(rootlist(tuple(num)))
 
     def tf(self):
         """``control.TransferFunction`` of K(s)."""
@@ -292,6 +297,23 @@ def _design(plant: Plant, spec: Spec, name: str, extra_pole: float | None, p_mat
 
 
 def _with_warnings(gains: Gains, warnings: list[str]) -> Gains:
+    """``replace(gains, warnings=...)``, written out (replace() inspects the fields on every
+    call), keeping the zeros already computed (they do not depend on the warnings)."""
     if not warnings:
         return gains
-    return replace(gains, warnings=tuple(warnings))
+    new = Gains(
+        gains.Kp,
+        gains.Kd,
+        gains.Ki,
+        gains.controller,
+        gains.zeta_reached,
+        gains.feasible,
+        gains.reason,
+        tuple(warnings),
+        gains.extra_pole,
+        gains.target_poles,
+    )
+    zeros = gains.__dict__.get("zeros")
+    if zeros is not None:
+        new.__dict__["zeros"] = zeros  # the cached_property's own slot
+    return new

@@ -110,7 +110,7 @@ Poly = tuple[float, ...]
 
 def ptrim(p) -> Poly:
     """``p`` as a tuple of floats without exact leading zeros (highest powers)."""
-    q = [float(c) for c in p]
+    q = list(map(float, p))
     i = 0
     while i < len(q) and q[i] == 0.0:
         i += 1
@@ -218,16 +218,36 @@ def rootlist(p: Poly) -> list[complex]:
     elif len(q) <= 4:
         rest = _roots_small(q)
     else:
-        # companion matrix eigenvalues, as np.roots, without its Python-level overhead
-        d = len(q) - 1
-        comp = np.zeros((d, d))
-        comp[0] = np.array(q[1:]) * (-1.0 / q[0])
-        comp[_SUB.get(d) or (np.arange(1, d), np.arange(d - 1))] = 1.0
-        rest = np.linalg.eigvals(comp).astype(complex).tolist()
+        rest = _companion_eigvals(q)
     return rest + [0j] * n_zero
 
 
 _SUB = {d: (np.arange(1, d), np.arange(d - 1)) for d in range(2, 16)}
+
+# The gufunc behind np.linalg.eigvals (LAPACK dgeev). np.linalg.eigvals spends ~7 of its ~10
+# us on a 4x4 in Python-level checks and an errstate; it is only taken here when the direct
+# call could differ: a non-finite matrix (eigvals raises) or a non-finite result (a dgeev
+# failure, which the gufunc reports as NaN; eigvals raises). A success is the same dgeev call
+# on the same matrix, so the same eigenvalues.
+_EIGVALS = getattr(getattr(np.linalg, "_umath_linalg", None), "eigvals", None)
+
+
+def _companion_eigvals(q: Poly) -> list[complex]:
+    """Roots of the trimmed q (degree >= 4, q[-1] != 0): the eigenvalues of its companion
+    matrix as ``np.roots`` finds them (``np.linalg.eigvals(comp).astype(complex)``)."""
+    d = len(q) - 1
+    comp = np.zeros((d, d))
+    comp[0] = np.array(q[1:]) * (-1.0 / q[0])
+    comp[_SUB.get(d) or (np.arange(1, d), np.arange(d - 1))] = 1.0
+    if _EIGVALS is not None and all(map(math.isfinite, comp[0].tolist())):
+        w = _EIGVALS(comp, signature="d->D").tolist()
+        if all(map(cmath.isfinite, w)):
+            # eigvals returns the real parts alone when every imaginary part is 0 (+0.0 after
+            # astype(complex), also for a -0.0)
+            if all(z.imag == 0.0 for z in w):
+                return [complex(z.real) for z in w]
+            return w
+    return np.linalg.eigvals(comp).astype(complex).tolist()
 
 
 def roots(p) -> np.ndarray:
@@ -263,13 +283,13 @@ def _quadratic(b1: np.ndarray, b2: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     t += b1
     t *= _KM_HALF
     half = b1 * _KM_HALF
-    re1 = np.where(real, t, half)
+    re1 = _where(real, t, half)
     # t = 0 only for b1 = b2 = 0: a double root at 0 (b2 / t would be 0/0)
     ok = t != _K0
     ok &= real
-    re2 = np.where(ok, b2 / t, half)
+    re2 = _where(ok, b2 / t, half)
     sq *= _K_HALF
-    np.copyto(sq, 0.0, where=real)
+    _copyto(sq, 0.0, where=real)
     return re1, re2, sq
 
 
@@ -285,6 +305,11 @@ _K4 = np.array(4.0)
 _K1E4 = np.array(1e4)
 _K_INV = {d: np.array(1.0 / d) for d in range(2, 5)}
 _K_JUMP = np.array(JUMP_REFINE)
+
+# np.where and np.copyto without their __array_function__ dispatch (a Python-level call each;
+# the kernels pass plain ndarrays, for which the dispatch always picks these implementations)
+_where = getattr(np.where, "_implementation", np.where)
+_copyto = getattr(np.copyto, "_implementation", np.copyto)
 
 
 _SQRT3_2 = 0.5 * math.sqrt(3.0)
@@ -311,7 +336,7 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
         sh = a3[idx]
         t0 = two_m * np.cos(theta)  # largest
         t2 = two_m * np.cos(theta + _TWO_PI_3)  # smallest
-        t[idx] = np.where(np.abs(t0 - sh) >= np.abs(t2 - sh), t0, t2)
+        t[idx] = _where(np.abs(t0 - sh) >= np.abs(t2 - sh), t0, t2)
     r = t
     r -= a3  # t is this function's own array
     rr = r * r
@@ -325,7 +350,8 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
             f = ((ri + ai) * ri + bi) * ri + ci
             df = (3.0 * ri + ai2) * ri + bi
             # a Newton step where f' != 0, none (a zero step) elsewhere
-            ri = ri - np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
+            # (np.zeros, not np.zeros_like: the same zeros without a Python-level wrapper)
+            ri = ri - np.divide(f, df, out=np.zeros(f.shape), where=df != 0.0)
         r[idx] = ri
         rr = r * r
     # backward deflation (q0 = -c/r, q1 = (q0 - b)/r) where r is the largest root,
@@ -340,8 +366,8 @@ def _cubic(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     np.negative(q0b, out=q0b)
     q1b = q0b - b
     q1b /= r
-    np.copyto(q1, q1b, where=big)
-    np.copyto(q0, q0b, where=big)
+    _copyto(q1, q1b, where=big)
+    _copyto(q0, q0b, where=big)
     re1, re2, im = _quadratic(q1, q0)
     out = np.empty((3, n), dtype=complex)
     v = out.view(np.float64)  # (3, 2n): real and imaginary parts interleaved
@@ -475,7 +501,7 @@ def _quartic(bt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         df *= x
         df += b3
         # a Newton step where f' != 0, none (a zero step) elsewhere
-        dx = np.divide(f, df, out=np.zeros_like(f), where=df != 0.0)
+        dx = np.divide(f, df, out=np.zeros(f.shape, dtype=f.dtype), where=df != 0.0)
         x = x - dx
         if k == 1 and not np.any(np.abs(dx) > 1e-13 * np.abs(x)):
             break  # converged everywhere: the third step would change nothing
@@ -586,13 +612,20 @@ def _scaled_rows(d_l: list[float], n_l: list[float], gains: np.ndarray) -> tuple
     d_i and n_i first gives the same floats (short of subnormals) without a pass over the
     (d, n_gains) array.
     """
-    k_end = float(gains[-1])
-    amax = [max(abs(d + nn * 0.0), abs(d + nn * k_end)) for d, nn in zip(d_l, n_l, strict=True)]
+    k_end = gains.item(-1)
+    amax = []
+    for d, nn in zip(d_l, n_l, strict=True):
+        amax.append(max(abs(d + nn * 0.0), abs(d + nn * k_end)))
     e = _scale_exponent(amax)
     if e:
-        col = [math.ldexp(1.0, -e * k) for k in range(1, len(d_l) + 1)]
-        d_l = [c * f for c, f in zip(d_l, col, strict=True)]
-        n_l = [c * f for c, f in zip(n_l, col, strict=True)]
+        ldexp = math.ldexp
+        d_s: list[float] = []
+        n_s: list[float] = []
+        for k, (c, cn) in enumerate(zip(d_l, n_l, strict=True), 1):
+            f = ldexp(1.0, -e * k)
+            d_s.append(c * f)
+            n_s.append(cn * f)
+        d_l, n_l = d_s, n_s
     bt = np.multiply.outer(np.array(n_l), gains)
     bt += np.array(d_l)[:, None]
     return bt, e
@@ -708,7 +741,8 @@ def match_t(rt: np.ndarray) -> np.ndarray:
     cand = (~(sc[ident] >= np.maximum.reduce(sc, axis=0))).nonzero()[0]
     if not cand.size:
         return rt
-    step = np.full(n - 1, ident, dtype=np.intp)
+    step = np.empty(n - 1, dtype=np.intp)  # np.full without its Python-level wrapper
+    step.fill(ident)
     step[cand] = sc[:, cand].argmax(axis=0)
     moves = cand[step[cand] != ident].tolist()
     if not moves:
@@ -811,11 +845,29 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
     if not num:
         return []
     ol_poles, d1, _ = _den_parts(den)
-    q = padd(pmul(num, d1), pmul(pder(num), den), -1.0)
     pl = ol_poles if poles is None else [complex(p) for p in poles]
-    scale = max([1.0] + [abs(p) for p in pl])
-    near = [(p, 1e-7 * (abs(p) + scale)) for p in pl]
+    return _breakaway(num, den, d1, pl, _pole_scale(pl))
+
+
+def _pole_scale(pl) -> float:
+    """max([1.0] + [abs(p) for p in pl]) (the same comparisons, without the lists)."""
+    scale = 1.0
+    for p in pl:
+        a = abs(p)
+        if a > scale:
+            scale = a
+    return scale
+
+
+def _breakaway(num: Poly, den: Poly, d1: Poly, pl, scale: float) -> list[tuple[float, complex]]:
+    """:func:`breakaway_points` of trimmed, nonzero ``num`` and ``den`` given D' (``d1``), the
+    poles (Python complex) and their :func:`_pole_scale` (root_locus_quiet has them)."""
+    q = padd(pmul(num, d1), pmul(pder(num), den), -1.0)
+    near = []
+    for p in pl:
+        near.append((p, 1e-7 * (abs(p) + scale)))
     out: list[tuple[float, complex]] = []
+    isfinite = math.isfinite
     for s in rootlist(q):
         if not cmath.isfinite(s):
             continue
@@ -824,11 +876,13 @@ def breakaway_points(num, den, poles=None) -> list[tuple[float, complex]]:
                 break
         else:
             k = _gain_at(num, den, s)
-            if not _real_positive(k):
+            # _real_positive(k), inline
+            kr = k.real
+            if not (isfinite(kr) and kr > 0.0 and abs(k.imag) <= 1e-6 * abs(k)):
                 continue
             if abs(s.imag) <= 1e-9 * abs(s):
                 s = complex(s.real, 0.0)
-            out.append((float(k.real), s))
+            out.append((float(kr), s))
     if len(out) > 1:
         out.sort(key=lambda ks: (ks[0], ks[1].real, ks[1].imag))
     return out
@@ -864,12 +918,21 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
     if not num:
         return []
     ol_poles, _, (dr, di) = _den_parts(den)
+    pl = ol_poles if poles is None else [complex(p) for p in poles]
+    return _crossings(num, den, dr, di, pl)
+
+
+def _crossings(
+    num: Poly, den: Poly, dr: Poly, di: Poly, pl, scale: float | None = None
+) -> list[tuple[float, float]]:
+    """:func:`crossings` of trimmed, nonzero ``num`` and ``den`` given D(jw) = dr + j di, the
+    poles (Python complex) and their :func:`_pole_scale` (computed if None)."""
     nr, ni = _re_im(num)
     f = padd(pmul(di, nr), pmul(dr, ni), -1.0)
     if not f:
         return []
-    pl = ol_poles if poles is None else [complex(p) for p in poles]
-    scale = max([1.0] + [abs(p) for p in pl])
+    if scale is None:
+        scale = _pole_scale(pl)
     # F is odd: F(w) = w G(w^2); G's coefficients are every other one of F / w
     deg = len(f) - 1
     g = f[(deg + 1) % 2 :: 2]  # the coefficients of w^odd: (deg - i) % 2 == 1
@@ -879,11 +942,14 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
         if abs(u.imag) <= 1e-7 * (abs(u) + s2) and u.real >= -1e-12 * scale * scale:
             cands.append(math.sqrt(max(u.real, 0.0)))
     out: list[tuple[float, float]] = []
+    isfinite = math.isfinite
     for wr in cands:
         k = _gain_at(num, den, complex(0.0, wr))
-        if not _real_positive(k):
+        # _real_positive(k), inline
+        kr = k.real
+        if not (isfinite(kr) and kr > 0.0 and abs(k.imag) <= 1e-6 * abs(k)):
             continue
-        kr = float(k.real)
+        kr = float(kr)
         if not out or all(
             abs(kr - k0) > 1e-9 * kr or abs(wr - w0) > 1e-9 * (wr + scale) for k0, w0 in out
         ):
@@ -895,7 +961,11 @@ def crossings(num, den, poles=None) -> list[tuple[float, float]]:
 
 def asymptotes(num, den) -> Asymptotes | None:
     """Centroid (sum p - sum z)/(n - m) and angles (2q+1) pi/(n - m) of the far branches."""
-    num, den = _trimmed(num), _trimmed(den)
+    return _asymptotes(_trimmed(num), _trimmed(den))
+
+
+def _asymptotes(num: Poly, den: Poly) -> Asymptotes | None:
+    """:func:`asymptotes` of trimmed ``num`` and ``den``."""
     n, m = len(den) - 1, len(num) - 1
     if not num or n <= m:
         return None
@@ -935,7 +1005,13 @@ def _gain_grid(
     which covers the start (roots ~ k or k^(1/m) off the poles) and the far branches
     (~ k^(1/(n - m))) with even relative steps. Returns the gains and the index of k = 1.
     """
-    special = sorted(k for k in special if math.isfinite(k) and k > 0.0)
+    ks_ok: list[float] = []
+    isfinite = math.isfinite
+    for k in special:
+        if isfinite(k) and k > 0.0:
+            ks_ok.append(k)
+    ks_ok.sort()
+    special = ks_ok
     k_max = max(K_SPAN, K_PAST * max([1.0, *special]))
     k_lo = min(1e-3 * min([1.0, *special]), k_start)
     per = max(2, min(6, n_gains // (6 * (len(special) + 1))))
@@ -981,7 +1057,7 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
     """
     delta = 1e-3 * scale
     k_best = math.inf
-    pl = [complex(p) for p in poles]
+    pl = list(map(complex, poles))
     n_zero = pl.count(0j)
     if n_zero:
         d_m = abs(den[len(den) - 1 - n_zero])
@@ -1028,13 +1104,18 @@ def _start_gain(num: Poly, den: Poly, poles, scale: float) -> float:
     return k_best
 
 
+N_GAINS_RANGE = (20, 100_000)
+"""Allowed number of locus gains (:func:`check_n_gains`)."""
+
+
 def check_n_gains(n_gains: object) -> int:
-    """``n_gains`` as an int in [20, 100000], else :class:`ParameterError`."""
+    """``n_gains`` as an int in [20, 100000] (:data:`N_GAINS_RANGE`), else
+    :class:`ParameterError`."""
     if isinstance(n_gains, bool) or not isinstance(n_gains, int | np.integer):
         raise ParameterError(
             f"n_gains must be an integer in [20, 100000] (got {n_gains!r})", "n_gains"
         )
-    if not 20 <= int(n_gains) <= 100_000:
+    if not N_GAINS_RANGE[0] <= int(n_gains) <= N_GAINS_RANGE[1]:
         raise ParameterError(
             f"n_gains must be an integer in [20, 100000] (got {int(n_gains)})", "n_gains"
         )
@@ -1089,8 +1170,9 @@ def root_locus_quiet(
             "the loop K(s) G(s) must have more poles than zeros for a root locus "
             f"(got {n} poles and {len(num) - 1} zeros)"
         )
+    ol_poles, d1, (dr, di) = _den_parts(den)
     if open_loop_poles is None:
-        pl = list(_den_parts(den)[0])  # sorted by (Re, Im)
+        pl = list(ol_poles)  # sorted by (Re, Im)
     else:
         pl = [complex(p) for p in open_loop_poles]
         pl.sort(key=lambda z: (z.real, z.imag))
@@ -1109,17 +1191,35 @@ def root_locus_quiet(
             breakaway_gains=(),
             design_index=1,
         )
-    brk = breakaway_points(num, den, pl)
-    crs = crossings(num, den, pl)
-    scale = max([abs(z) for z in (*pl, *zl) if z != 0] or [1.0])
-    gains, i1 = _gain_grid(
-        n_gains, [k for k, _ in brk] + [k for k, _ in crs], _start_gain(num, den, pl, scale)
-    )
+    # (breakaway_points and crossings with what is at hand; plain loops, not comprehensions:
+    # a comprehension is a function call of its own in Python 3.11)
+    pscale = _pole_scale(pl)
+    brk = _breakaway(num, den, d1, pl, pscale)
+    crs = _crossings(num, den, dr, di, pl, pscale)
+    special: list[float] = []
+    brk_k: list[float] = []
+    brk_s: list[complex] = []
+    for k, s in brk:
+        brk_k.append(k)
+        brk_s.append(s)
+    special += brk_k
+    for k, _ in crs:
+        special.append(k)
+    # max([abs(z) for z in (*pl, *zl) if z != 0] or [1.0]), the same comparisons
+    scale = -1.0
+    for z in (*pl, *zl):
+        if z != 0:
+            a = abs(z)
+            if scale < 0.0 or a > scale:
+                scale = a
+    if scale < 0.0:
+        scale = 1.0
+    gains, i1 = _gain_grid(n_gains, special, _start_gain(num, den, pl, scale))
     # monic coefficient rows of D + k N, gain axis last: a_i(k) = (d_i + k n_i) / d_0, and
     # their roots as roots_t finds them (see _scaled_rows)
-    inv = 1.0 / den[0]
-    d_l = [c * inv for c in den[1:]]
-    n_l = [0.0] * (n - len(num)) + [c * inv for c in num]
+    mul = (1.0 / den[0]).__mul__  # c * inv (a product commutes exactly)
+    d_l = list(map(mul, den[1:]))
+    n_l = [0.0] * (n - len(num)) + list(map(mul, num))
     bt, e = _scaled_rows(d_l, n_l, gains)
     rt = _roots_solve(bt)
     if e:
@@ -1159,9 +1259,9 @@ def root_locus_quiet(
         roots=rts,
         open_loop_poles=tuple(pl),
         open_loop_zeros=tuple(zl),
-        asymptotes=asymptotes(num, den),
-        breakaway=tuple(s for _, s in brk),
+        asymptotes=_asymptotes(num, den),
+        breakaway=tuple(brk_s),
         crossings=tuple(crs),
-        breakaway_gains=tuple(k for k, _ in brk),
+        breakaway_gains=tuple(brk_k),
         design_index=i1,
     )

@@ -69,6 +69,8 @@ __all__ = [
     "modal_eval_quiet",
     "modal_exact",
     "mode_amplitudes",
+    "peak_at",
+    "peak_of",
     "plant_model",
     "simulate",
     "step_metrics",
@@ -490,6 +492,9 @@ def simulate(loop: LoopModel, t_final: float, n: int, columns: tuple[str, ...]) 
 # modal (partial-fraction) evaluation
 # --------------------------------------------------------------------------------------------
 
+# np.copyto without its __array_function__ dispatch (plain ndarrays here)
+_copyto = getattr(np.copyto, "_implementation", np.copyto)
+
 MODAL_SEPARATION = 1e-4
 """Poles closer than this (relative) make residues large and cancelling: ZOH is used then."""
 
@@ -539,19 +544,29 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
     |p_fast| / |p_slow| = 1e10 loses ~eps 1e10 in the slow mode). Returns None (use ZOH)
     when a pole is 0 or two poles are closer than ``MODAL_SEPARATION`` (relative).
     """
-    ps = [complex(p) for p in poles]
+    # (plain loops and map(): a comprehension is a call of its own in Python 3.11)
+    ps = list(map(complex, poles))
     lead = char[0]
-    up = [p for p in ps if p.imag > 0.0]
-    below = [p for p in ps if p.imag < 0.0]
+    up: list[complex] = []
+    n_below = 0
+    for p in ps:
+        if p.imag > 0.0:
+            up.append(p)
+        elif p.imag < 0.0:
+            n_below += 1
     # fold conjugate pairs only when every pole above the axis has its exact mirror below
-    pairs_ok = bool(up) and len(below) == len(up)
+    pairs_ok = bool(up) and n_below == len(up)
     if pairs_ok:
-        mirror = set(below)
-        pairs_ok = all(p.conjugate() in mirror for p in up)
+        mirror = {p for p in ps if p.imag < 0.0}
+        for p in up:
+            if p.conjugate() not in mirror:
+                pairs_ok = False
+                break
     kept: list[complex] = []
     dp: list[complex] = []
     sep = MODAL_SEPARATION
-    mags = [abs(p) for p in ps]
+    mags = list(map(abs, ps))
+    isfinite = cmath.isfinite
     for i, p in enumerate(ps):
         if p == 0:
             return None
@@ -563,23 +578,28 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
                 if abs(d) <= sep * (ap + mags[j]):
                     return None
                 prod *= d
-        if prod == 0 or not cmath.isfinite(prod):  # under- or overflow: use ZOH instead
+        if prod == 0 or not isfinite(prod):  # under- or overflow: use ZOH instead
             return None
-        if pairs_ok and p.imag < 0.0:
-            continue
+        if pairs_ok:
+            if p.imag < 0.0:
+                continue
+            if p.imag > 0.0:
+                prod *= 0.5
         kept.append(p)
-        dp.append(prod * 0.5 if (pairs_ok and p.imag > 0.0) else prod)
+        dp.append(prod)
     rows = []
     finals = []
     # the rows of Modes.real_rows: (Re, -Im) of c (values) and of c p (derivatives) per mode,
     # then the final value (times the constant 1)
     vals: list[list[float]] = []
     ders: list[list[float]] = []
+    kd = list(zip(kept, dp, strict=True))
+    d0 = char[-1] if char else 0.0
     for num in numerators:
         row = []
         val: list[float] = []
         der: list[float] = []
-        for p, d in zip(kept, dp, strict=True):
+        for p, d in kd:
             v = 0j
             for c in num:
                 v = v * p + c
@@ -589,7 +609,8 @@ def modal_coefficients(poles, char: Poly, numerators: list[Poly]) -> Modes | Non
             val += (c_m.real, -c_m.imag)
             der += (cp.real, -cp.imag)
         rows.append(row)
-        final = dc_gain(num, char)
+        # dc_gain(num, char), inline
+        final = (num[-1] if num else 0.0) / d0 if d0 != 0.0 else math.nan
         finals.append(final)
         val.append(final)
         der.append(0.0)
@@ -634,11 +655,15 @@ def modal_eval_grids(modes: Modes, parts: Sequence[tuple[slice, np.ndarray]]) ->
     z = np.empty((g * m, n), dtype=complex)
     z[:, 0] = 1.0
     w: list[complex] = []
+    exp = cmath.exp
     for _, t in parts:
-        h = float(t[-1]) / (n - 1)
+        h = t.item(-1) / (n - 1)
+        start = len(w)
         try:
-            w += [cmath.exp(p * h) for p in pl]
+            for p in pl:
+                w.append(exp(p * h))
         except (OverflowError, ValueError):  # a runaway mode: numpy's inf, caught by callers
+            del w[start:]
             w += np.exp(np.array(pl, dtype=complex) * h).tolist()
     z[:, 1:] = np.array(w, dtype=complex)[:, None]
     np.multiply.accumulate(z, axis=1, out=z)  # np.cumprod without its wrapper
@@ -646,7 +671,7 @@ def modal_eval_grids(modes: Modes, parts: Sequence[tuple[slice, np.ndarray]]) ->
     # (it carries the final values): the samples are real_rows times these, a real product
     zr = np.empty((g, 2 * m + 1, n))
     zr[:, 2 * m] = 1.0
-    np.copyto(
+    _copyto(
         zr[:, : 2 * m].reshape(g, m, 2, n),
         z.view(np.float64).reshape(g, m, n, 2).transpose(0, 1, 3, 2),
     )
@@ -715,7 +740,12 @@ def hermite_is_exact(modes: Modes, k: int, t_end: float, n: int, rel: float = 1e
     h4 = (t_end / (n - 1)) ** 4 / 384.0
     bound = 0.0
     total = 0.0
-    pl, cl = modes._terms(k)
+    pl: Sequence[complex]
+    cl: Sequence[complex]
+    if modes.coeff_lists:  # modes._terms(k), inline
+        pl, cl = modes.pole_list, modes.coeff_lists[k]
+    else:
+        pl, cl = modes._terms(k)
     for p, c in zip(pl, cl, strict=True):
         a = abs(c)
         total += a
@@ -766,7 +796,11 @@ def grid_modes(
     ``numerators`` (the same responses)."""
     if modes is not None:
         if modes.coeff_lists:
-            return modes.poles, [[abs(c) for c in modes.coeff_lists[r]] for r in rows]
+            cl = modes.coeff_lists
+            amps = []
+            for r in rows:
+                amps.append(list(map(abs, cl[r])))
+            return modes.poles, amps
         return modes.poles, np.abs(modes.coeffs[rows]).tolist()
     return poles, mode_amplitudes(poles, char, numerators)
 
@@ -814,9 +848,15 @@ def choose_t_final(
             for p, c_i in zip(ps, weights, strict=True):
                 if c_i <= tol:
                     continue
-                w_sig = max(w_sig, abs(p.imag))
+                # w_sig = max(w_sig, |Im p|), t_best = max(t_best, ...): the comparisons max()
+                # makes, without its call
+                a_im = abs(p.imag)
+                if a_im > w_sig:
+                    w_sig = a_im
                 if p.real < 0.0:
-                    t_best = max(t_best, log(c_i / tol) / -p.real)
+                    t_m = log(c_i / tol) / -p.real
+                    if t_m > t_best:
+                        t_best = t_m
         if grow > 0.0:
             t_final = math.log(GROWTH_SHOWN) / grow
         elif grow == 0.0:
@@ -829,7 +869,10 @@ def choose_t_final(
             t_final = 5.0 / min(nz) if nz else 1.0
         out.append(t_final)
     cap = (n - 1) * 2.0 * math.pi / (SAMPLES_PER_PERIOD * w_sig) if w_sig > 0.0 else math.inf
-    return [min(t, cap) for t in out], cap
+    capped = []
+    for t in out:
+        capped.append(min(t, cap))
+    return capped, cap
 
 
 # --------------------------------------------------------------------------------------------
@@ -899,7 +942,8 @@ def _crossing(c: tuple[float, float, float, float], level: float, last: bool) ->
             xn = x - fx / d if d != 0.0 else 0.5 * (lo + hi)
             if not lo < xn < hi:
                 xn = 0.5 * (lo + hi)
-            if abs(xn - x) <= 1e-15 * max(1.0, abs(x)):
+            ax = abs(x)
+            if abs(xn - x) <= 1e-15 * (ax if ax > 1.0 else 1.0):  # max(1.0, |x|)
                 return xn
             x = xn
         return x
@@ -1017,7 +1061,19 @@ def peak_of(
 ) -> tuple[float, float]:
     """(time, value) of the maximum of sign * y: the sample maximum refined by the Hermite
     interpolant of y and y' on its two intervals, then by Newton on ``exact`` if given."""
-    i = int(y.argmax()) if sign > 0 else int(y.argmin())
+    return peak_at(t, y, dy, int(y.argmax()) if sign > 0 else int(y.argmin()), sign, exact)
+
+
+def peak_at(
+    t: np.ndarray,
+    y: np.ndarray,
+    dy: np.ndarray,
+    i: int,
+    sign: float = 1.0,
+    exact: Exact | None = None,
+) -> tuple[float, float]:
+    """:func:`peak_of` given i, the index of the sample maximum of sign * y (y.argmax() for
+    sign > 0, y.argmin() otherwise; analyze() has it from choosing the sign)."""
     item_t, item_y, item_d = t.item, y.item, dy.item
     best_t, best_v = item_t(i), item_y(i)
     last = t.size - 1
@@ -1196,10 +1252,23 @@ def controller_polys(gains: Gains) -> tuple[Poly, Poly]:
     return ptrim((gains.Kd, gains.Kp)), (1.0,)
 
 
-def loop_polys(model: PlantModel, gains: Gains) -> tuple[Poly, Poly, Poly, Poly]:
+def loop_polys(
+    model: PlantModel, gains: Gains, kn: Poly | None = None, kd: Poly | None = None
+) -> tuple[Poly, Poly, Poly, Poly]:
     """(N, D, P, N_d): loop K G = N/D, closed-loop characteristic P = D + N, and the
-    disturbance numerator N_d = G_d-numerator x K-denominator over P (176.9-176.11)."""
-    kn, kd = controller_polys(gains)
+    disturbance numerator N_d = G_d-numerator x K-denominator over P (176.9-176.11).
+
+    ``kn``, ``kd``: :func:`controller_polys` of ``gains`` if the caller has them already."""
+    if kn is None or kd is None:
+        kn, kd = controller_polys(gains)
     num = pmul(kn, model.num)
-    den = pmul(kd, model.den)
-    return num, den, padd(den, num), pmul(model.dist_num, kd)
+    den = _pmul_fixed(kd, model.den)
+    return num, den, padd(den, num), _pmul_fixed(model.dist_num, kd)
+
+
+@lru_cache(maxsize=256)
+def _pmul_fixed(p: Poly, q: Poly) -> Poly:
+    """:func:`pmul` of the products that depend on the plant and the controller structure
+    only (D_K D_G and the disturbance numerator times D_K), memoised: a slider drag
+    re-analyses one plant and controller under new gains."""
+    return pmul(p, q)

@@ -136,6 +136,16 @@ def ideal_settling_time(zeta: float, wn: float, band: float = 0.02) -> float:
 
     Memoised per (zeta, wn, band) (:func:`_settling_time`, the computation itself).
     """
+    # floats in range pass check_number unchanged (read on every studio frame)
+    if (
+        type(zeta) is float
+        and 0.0 < zeta < 1.0
+        and type(wn) is float
+        and 0.0 < wn <= 1e9
+        and type(band) is float
+        and 0.0 < band < 1.0
+    ):
+        return _settling_time(zeta, wn, band)
     z = check_number("zeta", zeta, low=0, high=1, high_open=True)
     w = check_number("wn", wn, unit="rad/s", high=1e9)
     b = check_number("band", band, high=1, high_open=True)
