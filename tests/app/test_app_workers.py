@@ -105,8 +105,8 @@ def test_cpus_for_gives_each_worker_a_core_of_its_own_or_none() -> None:
 
 
 def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool]) -> None:
-    """Both workers listen on the printed port, both hold students' connections, and each
-    runs on a core of its own (when the machine has two)."""
+    """Both workers listen on the printed port, hold half the students each (a busier one
+    hands new connections over) and each runs on a core of its own (with two cores)."""
     from robolab.tools.bench_arm_studio import HeadlessClient
 
     proc = serve("--port", "0", "--workers", "2")
@@ -128,7 +128,8 @@ def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool
         clients = [HeadlessClient(f"http://127.0.0.1:{port}/") for _ in range(16)]
         assert wait_until(lambda: all(c.counts()[0] > 0 for c in clients))
         per_worker = [established(p, port) for p in pids]
-        assert sum(per_worker) == 16 and min(per_worker) >= 1, per_worker
+        # The kernel's split alone is 8/8 in 20 % of runs; the hand-over makes it even.
+        assert sum(per_worker) == 16 and max(per_worker) - min(per_worker) <= 1, per_worker
     finally:
         for c in clients:
             c.close()
@@ -173,3 +174,33 @@ def test_bad_worker_counts_are_refused() -> None:
     )
     assert out.returncode == 2
     assert out.stderr.strip() == "robolab serve: --workers must be in 1..64 (got 0)"
+
+
+def test_a_worker_hands_a_connection_over_only_when_it_is_ahead() -> None:
+    """A worker keeps a new connection unless it holds MARGIN more than the least busy one,
+    never picks a worker still starting, and keeps a connection handed to it."""
+    import multiprocessing as mp
+
+    from robolab.app.handoff import MARGIN, NOT_READY, make_handoffs
+
+    hs = make_handoffs(mp.get_context("spawn"), 3)
+    try:
+        counts = hs[0].counts
+        counts[:] = [5, 5 - MARGIN, NOT_READY]
+        assert hs[0].target() == 1
+        assert hs[1].target() is None
+        counts[:] = [5, 5 - MARGIN + 1, NOT_READY]
+        assert hs[0].target() is None
+        counts[:] = [5, NOT_READY, NOT_READY]
+        assert hs[0].target() is None
+        # a connection handed to worker 1 is never passed on, however busy worker 1 is
+        counts[:] = [0, 9, NOT_READY]
+        hs[1]._adopting.add(77)
+        assert hs[1].adopt_or_keep(77) is False
+        assert list(counts) == [0, 9, NOT_READY]
+    finally:
+        for h in hs:
+            h.inbox.close()
+            for box in h.outboxes:
+                if box is not None:
+                    box.close()

@@ -6,6 +6,7 @@ Wired into :mod:`robolab.cli` as ``add_arguments(parser)`` and ``run(args) -> in
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -123,7 +124,12 @@ class _Running:
             lesson=args.lesson,
             extra=klass.studio_options(),
         )
-        self.pool = Workers(opts, workers, pin=getattr(args, "pin", True))
+        self.pool = Workers(
+            opts,
+            workers,
+            pin=getattr(args, "pin", True),
+            balance=os.environ.get("ROBOLAB_HANDOFF", "1") != "0",
+        )
         self.port, self.port_moved = self.pool.port, self.pool.port_moved
 
     def url(self, host: str) -> str:

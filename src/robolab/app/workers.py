@@ -49,6 +49,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .handoff import NOT_READY, Handoff, install, make_handoffs
+
 __all__ = ["WorkerOptions", "Workers", "cpus_for", "default_workers", "reuse_port_supported"]
 
 _log = logging.getLogger("robolab.app")
@@ -113,24 +115,39 @@ class WorkerOptions:
     """More keyword arguments of :class:`Studio`."""
 
 
-def _reuse_port_everywhere() -> None:
-    # viser 1.1 opens its listening socket with websockets.asyncio.server.serve(handler,
+def _reuse_port_everywhere(handoff: Handoff | None = None) -> None:
+    # viser starts its websocket server with websockets.asyncio.server.serve(handler,
     # host, port, ...) and no way to pass socket options; serve() hands unknown keywords to
     # loop.create_server, which takes reuse_port. The worker process exists only to run
-    # this one studio, so every serve() call in it shares the port.
-    import functools
-
+    # this one studio, so every serve() call in it shares the port (and, with ``handoff``,
+    # its connections go through robolab.app.handoff).
     import websockets.asyncio.server as wss
 
     if getattr(wss.serve, "_robolab_reuse_port", False):
         return
-    shared = functools.partial(wss.serve, reuse_port=True)
+    real = wss.serve
+    connection = install(handoff) if handoff is not None else None
+
+    def shared(*args: Any, **kwargs: Any) -> Any:
+        kwargs.setdefault("reuse_port", True)
+        if connection is not None:
+            kwargs.setdefault("create_connection", connection)
+        made = real(*args, **kwargs)
+        if handoff is not None:
+            handoff.bind(made.server)
+        return made
+
     shared._robolab_reuse_port = True  # type: ignore[attr-defined]
     wss.serve = shared  # type: ignore[assignment, misc]
 
 
 def _worker_main(
-    opts: WorkerOptions, ready: Any, index: int, parent: int, cpu: int | None = None
+    opts: WorkerOptions,
+    ready: Any,
+    index: int,
+    parent: int,
+    cpu: int | None = None,
+    handoff: Handoff | None = None,
 ) -> None:
     """A worker process: one studio on the shared port until SIGTERM (or its parent is
     gone: a killed ``robolab serve`` must not leave studios behind), on core ``cpu`` only
@@ -142,7 +159,7 @@ def _worker_main(
     if cpu is not None:
         _pin(cpu)
     try:
-        _reuse_port_everywhere()
+        _reuse_port_everywhere(handoff)
         from .server import Studio
 
         extra = dict(opts.extra)
@@ -166,6 +183,8 @@ def _worker_main(
         ready.put(("error", index, f"could not share port {opts.port} (got {studio.port})"))
         studio.stop()
         return
+    if handoff is not None:
+        handoff.start()
     from .heap import freeze_startup
 
     freeze_startup()  # this process only serves: releases walk the sessions only (heap.py)
@@ -201,7 +220,13 @@ class Workers:
     """N studio processes sharing one port (see the module docstring)."""
 
     def __init__(
-        self, opts: WorkerOptions, count: int, *, timeout: float = 120.0, pin: bool = True
+        self,
+        opts: WorkerOptions,
+        count: int,
+        *,
+        timeout: float = 120.0,
+        pin: bool = True,
+        balance: bool = True,
     ) -> None:
         if count < 1:
             raise ValueError("count must be at least 1")
@@ -226,6 +251,10 @@ class Workers:
         self.cpus: list[int | None] = cpus_for(count) if pin else [None] * count
         """The core each worker runs on (None: wherever the scheduler puts it)."""
         self._ctx = mp.get_context("spawn")  # a fresh interpreter: no threads forked
+        self.handoffs: list[Handoff] | None = (
+            make_handoffs(self._ctx, count) if balance and count > 1 else None
+        )
+        """Each worker's end of the even split (None: the kernel's split as it comes)."""
         self._ready = self._ctx.Queue()
         self._procs: list[Any] = [None] * count
         self.pids: list[int] = [0] * count
@@ -257,7 +286,14 @@ class Workers:
     def _start(self, i: int) -> None:
         p = self._ctx.Process(
             target=_worker_main,
-            args=(self.opts, self._ready, i, os.getpid(), self.cpus[i]),
+            args=(
+                self.opts,
+                self._ready,
+                i,
+                os.getpid(),
+                self.cpus[i],
+                self.handoffs[i] if self.handoffs else None,
+            ),
             name=f"robolab-worker-{i}",
         )
         p.daemon = True
@@ -294,6 +330,10 @@ class Workers:
                     return
                 dead = [i for i, p in enumerate(self._procs) if p is not None and not p.is_alive()]
                 for i in dead:
+                    if self.handoffs:  # its connections died with it; none go there now
+                        counts = self.handoffs[i].counts
+                        with counts.get_lock():
+                            counts[i] = NOT_READY
                     _log.error(
                         "robolab: studio worker %d exited (code %s); restarting it",
                         i,
@@ -326,3 +366,8 @@ class Workers:
                 p.join(5)
         with contextlib.suppress(Exception):
             self._reservation.close()
+        for h in self.handoffs or ():
+            for box in (h.inbox, *h.outboxes):
+                if box is not None:
+                    with contextlib.suppress(OSError):
+                        box.close()

@@ -38,11 +38,12 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from .probes import INPUTS, LoadTestError, Probe, make_probe
-from .procstat import TreeSample, loadavg, sample_tree
+from .procstat import TreeSample, connections_by_process, loadavg, sample_tree
 from .student import Student
 
 T = TypeVar("T")
@@ -225,6 +226,9 @@ class Figures:
     """Students that dropped out, and why."""
     per_student: tuple[StudentFigures, ...] = field(default=())
     """Per-student figures."""
+    split: tuple[int, ...] = ()
+    """Connections held by each studio process listening on the port, largest first (read
+    from /proc once the class connected; empty without the server's pid)."""
 
     @property
     def edits(self) -> bool:
@@ -709,6 +713,8 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
             )
         await _prepare_all(live, probe, timeout)
         live = [s for s in live if not s.error]
+        if pid is not None:
+            out["split"] = connections_by_process(pid, urlsplit(url).port or 80)
         mem.sampling = True
         period = 1.0 / cfg.rate if probe.edits else 0.0
         count = max(1, round(cfg.seconds * cfg.rate)) if probe.edits else 0
@@ -874,6 +880,7 @@ def _figures(
         client_lag_window_p99_ms=_pct([1e3 * x for x in raw.get("lag", {}).get("window", [])], 99),
         send_lag_p95_ms=_pct(lags, 95),
         backends=dict(Counter(p.backend for p in per if p.backend)),
+        split=tuple(raw.get("split", ())),
         errors=tuple(f"student {p.index}: {p.error}" for p in per if p.error),
         per_student=per,
     )
@@ -972,6 +979,8 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
         rows.append(("server CPU and memory", "not measured (attached without --server-pid)"))
     if fig.server_errors is not None:
         rows.append(("server log errors", f"{len(fig.server_errors)} lines ({fig.server_log})"))
+    if len(fig.split) > 1:
+        rows.append(("students per studio process", " / ".join(str(n) for n in fig.split)))
     if fig.backends:
         rows.append(
             (

@@ -8,10 +8,11 @@ summed over the process and all its descendants, found by walking the parent ids
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["TreeSample", "descendants", "loadavg", "sample_tree"]
+__all__ = ["TreeSample", "connections_by_process", "descendants", "loadavg", "sample_tree"]
 
 _PROC = Path("/proc")
 _TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
@@ -95,3 +96,40 @@ def loadavg() -> str:
         return (_PROC / "loadavg").read_text().strip()
     except OSError:
         return ""
+
+
+def _socket_inodes(pid: int) -> set[str]:
+    out = set()
+    try:
+        fds = list((_PROC / str(pid) / "fd").iterdir())
+    except OSError:
+        return out
+    for fd in fds:
+        try:
+            m = re.fullmatch(r"socket:\[(\d+)\]", os.readlink(fd))
+        except OSError:
+            continue
+        if m:
+            out.add(m.group(1))
+    return out
+
+
+def connections_by_process(root: int, port: int) -> list[int]:
+    """Established TCP connections on local ``port`` held by each process of ``root``'s
+    tree that listens on it (the studio, or each ``--workers`` process), largest first."""
+    listening: dict[str, str] = {}  # socket inode -> state, for local port ``port``
+    for name in ("tcp", "tcp6"):
+        try:
+            lines = (_PROC / "net" / name).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            f = line.split()
+            if len(f) > 9 and int(f[1].rsplit(":", 1)[1], 16) == port:
+                listening[f[9]] = f[3]  # 0A: LISTEN, 01: ESTABLISHED
+    counts = []
+    for pid in descendants(root):
+        states = [listening[i] for i in _socket_inodes(pid) if i in listening]
+        if "0A" in states:
+            counts.append(states.count("01"))
+    return sorted(counts, reverse=True)
