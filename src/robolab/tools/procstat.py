@@ -99,7 +99,7 @@ def loadavg() -> str:
 
 
 def _socket_inodes(pid: int) -> set[str]:
-    out = set()
+    out: set[str] = set()
     try:
         fds = list((_PROC / str(pid) / "fd").iterdir())
     except OSError:
