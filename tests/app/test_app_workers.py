@@ -178,7 +178,8 @@ def test_bad_worker_counts_are_refused() -> None:
 
 def test_a_worker_hands_a_connection_over_only_when_it_is_ahead() -> None:
     """A worker keeps a new connection unless it holds MARGIN more than the least busy one,
-    never picks a worker still starting, and keeps a connection handed to it."""
+    never picks a worker still starting, keeps a connection handed to it, and on starting
+    keeps the count of what it kept meanwhile."""
     import multiprocessing as mp
 
     from robolab.app.handoff import MARGIN, NOT_READY, make_handoffs
@@ -198,6 +199,11 @@ def test_a_worker_hands_a_connection_over_only_when_it_is_ahead() -> None:
         hs[1]._adopting.add(77)
         assert hs[1].adopt_or_keep(77) is False
         assert list(counts) == [0, 9, NOT_READY]
+        # a worker that starts keeps counting what it kept while starting
+        counts[2] = NOT_READY + 2
+        hs[2].bind(object())
+        hs[2].start()
+        assert list(counts) == [0, 9, 2]
     finally:
         for h in hs:
             h.inbox.close()

@@ -126,14 +126,14 @@ class Handoff:
 
     def start(self) -> None:
         """Take handed-over connections from now on (the studio listens): this worker's
-        count starts at 0 and a daemon thread reads the inbox."""
+        count drops its :data:`NOT_READY` mark (keeping the connections it kept while it
+        started) and a daemon thread reads the inbox."""
         if self._ws_server is None:
             raise RuntimeError("Handoff.start() before bind(): no server to serve on")
         for box in self.outboxes:
             if box is not None:
                 box.setblocking(False)  # a full inbox must not stall the event loop
-        with self.counts.get_lock():
-            self.counts[self.index] = 0
+        self._add(self.index, -NOT_READY)
         threading.Thread(target=self._receive, name="robolab-handoff", daemon=True).start()
 
     def _receive(self) -> None:
