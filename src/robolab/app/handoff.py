@@ -55,10 +55,6 @@ class Handoff:
         """Datagram socket this worker receives handed-over connections on."""
         self.outboxes = outboxes
         """Per worker, the datagram socket that reaches its inbox (None for this worker)."""
-        self.handed = 0
-        """Connections this worker passed to another."""
-        self.received = 0
-        """Connections another worker passed to this one."""
         self._adopting: set[int] = set()  # fds received, waiting for their connection_made
         self._lock = threading.Lock()
         self._ws_server: Any = None  # the websockets Server of this worker's studio
@@ -92,7 +88,6 @@ class Handoff:
         to = self.target()
         if to is not None and self._send(to, fd):
             self._add(to, 1)  # counted at once: the next connection anywhere sees it there
-            self.handed += 1
             return True
         self._add(self.index, 1)
         return False
@@ -155,7 +150,6 @@ class Handoff:
         loop = server.get_loop()
         sock = socket.socket(fileno=fd)
         with self._lock:
-            self.received += 1
             self._adopting.add(fd)
 
         async def serve() -> None:

@@ -87,11 +87,6 @@ class ComputePool:
         """Number of compute threads."""
         return len(self._threads)
 
-    @property
-    def overlap(self) -> float:
-        """Age of a running job after which another thread may start one [s]."""
-        return self._overlap
-
     def _enqueue(self, w: CoalescingWorker, *, notify: bool = True) -> None:
         # Called with self._cond held (the workers share the pool's lock).
         if not w._queued and not w._running and not w._closed:

@@ -61,22 +61,19 @@ def reuse_port_supported() -> bool:
     return sys.platform.startswith("linux") and hasattr(socket, "SO_REUSEPORT")
 
 
-def default_workers() -> int:
-    """One worker per core this process may use (1 where the port cannot be shared)."""
-    if not reuse_port_supported():
-        return 1
-    try:
-        n = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        n = os.cpu_count() or 1
-    return max(1, n)
-
-
 def _usable_cpus() -> list[int]:
+    """The cores this process may run on ([] where the system does not say)."""
     try:
         return sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return []
+
+
+def default_workers() -> int:
+    """One worker per core this process may use (1 where the port cannot be shared)."""
+    if not reuse_port_supported():
+        return 1
+    return max(1, len(_usable_cpus()) or os.cpu_count() or 1)
 
 
 def cpus_for(count: int, cpus: list[int] | None = None) -> list[int | None]:
