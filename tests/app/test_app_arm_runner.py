@@ -14,26 +14,11 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from arm_sinks import Recorder
 
 from robolab.app.arm_plan import arm_defaults, robot_by_name
 from robolab.app.arm_preview import compute_arm
-from robolab.app.arm_runner import ArmRunner, Tick
-
-
-class Recorder:
-    """A sink that keeps every tick's time and pose."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.ticks: list[Tick] = []
-
-    def push_tick(self, tick: Tick) -> None:
-        with self.lock:
-            self.ticks.append(tick)
-
-    def snapshot(self) -> list[Tick]:
-        with self.lock:
-            return list(self.ticks)
+from robolab.app.arm_runner import ArmRunner
 
 
 @pytest.fixture

@@ -1,7 +1,8 @@
 """``robolab serve --workers N``: several studio processes on one port, each student in one.
 
 Real processes and real websocket clients; which process holds a connection is read from
-/proc (each worker's sockets), not from anything the studio reports.
+/proc (each worker's sockets, ``robolab.tools.procstat``), not from anything the studio
+reports.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from robolab.app.workers import cpus_for, reuse_port_supported
+from robolab.tools.procstat import connections_by_process, descendants
 
 pytestmark = pytest.mark.skipif(not reuse_port_supported(), reason="needs Linux SO_REUSEPORT")
 
@@ -42,26 +44,10 @@ def read_until(proc: subprocess.Popen[str], marker: str) -> list[str]:
     raise AssertionError(f"{marker!r} never printed; output: {lines}")
 
 
-def children(pid: int) -> list[int]:
-    """Process ids whose parent is ``pid`` (from /proc)."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == pid:
-            out.append(int(d.name))
-    return out
-
-
 def workers_of(pid: int) -> list[int]:
     """The studio workers of a ``robolab serve`` process (its spawned children)."""
     found = []
-    for c in children(pid):
+    for c in descendants(pid)[1:]:
         try:
             cmd = Path(f"/proc/{c}/cmdline").read_bytes()
         except OSError:
@@ -69,31 +55,6 @@ def workers_of(pid: int) -> list[int]:
         if b"spawn_main" in cmd:
             found.append(c)
     return found
-
-
-def established(pid: int, port: int) -> int:
-    """Established TCP connections of process ``pid`` on local port ``port``."""
-    inodes = set()
-    for fd in Path(f"/proc/{pid}/fd").iterdir():
-        try:
-            target = os.readlink(fd)
-        except OSError:
-            continue
-        m = re.fullmatch(r"socket:\[(\d+)\]", target)
-        if m:
-            inodes.add(m.group(1))
-    n = 0
-    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
-        f = line.split()
-        local_port = int(f[1].split(":")[1], 16)
-        if local_port == port and f[3] == "01" and f[9] in inodes:  # 01 = ESTABLISHED
-            n += 1
-    return n
-
-
-def allowed_cpus(pid: int) -> set[int]:
-    """The cores process ``pid`` may run on (its main thread's affinity, from /proc)."""
-    return os.sched_getaffinity(pid)
 
 
 def test_cpus_for_gives_each_worker_a_core_of_its_own_or_none() -> None:
@@ -120,16 +81,17 @@ def test_two_workers_share_the_port_and_the_class(wait_until: Callable[..., bool
         expected = cpus_for(2)
         if None in expected:
             assert "sharing the cores" in text
-            assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in pids)
+            assert all(os.sched_getaffinity(p) == os.sched_getaffinity(0) for p in pids)
         else:
             assert "each on a core of its own" in text
-            assert sorted(c for p in pids for c in allowed_cpus(p)) == sorted(expected)
+            assert sorted(c for p in pids for c in os.sched_getaffinity(p)) == sorted(expected)
         # 16 students: the kernel spreads them; all on one of two workers would be 2^-15.
         clients = [HeadlessClient(f"http://127.0.0.1:{port}/") for _ in range(16)]
         assert wait_until(lambda: all(c.counts()[0] > 0 for c in clients))
-        per_worker = [established(p, port) for p in pids]
+        per_worker = connections_by_process(proc.pid, port)
         # The kernel's split alone is 8/8 in 20 % of runs; the hand-over makes it even.
-        assert sum(per_worker) == 16 and max(per_worker) - min(per_worker) <= 1, per_worker
+        assert len(per_worker) == 2 and sum(per_worker) == 16, per_worker
+        assert max(per_worker) - min(per_worker) <= 1, per_worker
     finally:
         for c in clients:
             c.close()
@@ -150,13 +112,13 @@ def test_ctrl_c_leaves_no_worker_behind_and_a_dead_worker_is_replaced(
         assert "Serving with 2 studio processes (sharing the cores)" in text
         first = workers_of(proc.pid)
         assert len(first) == 2
-        assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in first)
+        assert all(os.sched_getaffinity(p) == os.sched_getaffinity(0) for p in first)
         os.kill(first[0], signal.SIGKILL)
         assert wait_until(
             lambda: len(workers_of(proc.pid)) == 2 and first[0] not in workers_of(proc.pid)
         )
         now = workers_of(proc.pid)
-        assert all(allowed_cpus(p) == os.sched_getaffinity(0) for p in now)
+        assert all(os.sched_getaffinity(p) == os.sched_getaffinity(0) for p in now)
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=120)

@@ -13,27 +13,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from arm_sinks import Recorder
 
 from robolab.app.arm_plan import ArmPlan, arm_defaults, build_reference, robot_by_name
 from robolab.app.arm_preview import compute_arm
 from robolab.app.arm_runner import MAX_STEPS_PER_TICK, ArmRunner, Tick
 from robolab.arm import Simulator, Trajectory, simulate
-
-
-class Recorder:
-    """A sink that keeps every tick."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.ticks: list[Tick] = []
-
-    def push_tick(self, tick: Tick) -> None:
-        with self.lock:
-            self.ticks.append(tick)
-
-    def snapshot(self) -> list[Tick]:
-        with self.lock:
-            return list(self.ticks)
 
 
 def make_plan(**extra: Any) -> ArmPlan:

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from exact import same_bits
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
@@ -239,12 +240,6 @@ def ref_settling_of(t, y, dy, final, band=0.02):
             continue
         break
     return ts
-
-
-def same_bits(a, b) -> bool:
-    """Equal arrays, NaN where NaN, signs of zeros included."""
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
 # -- target system (176.39) ------------------------------------------------------------------

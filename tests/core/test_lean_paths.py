@@ -17,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from exact import same_bits
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import decade, manual_gains, plants
@@ -29,12 +30,6 @@ from robolab.core import response as R
 from robolab.core import specs as S
 
 CTMS = Motor(J_m=3.2284e-6, J_l=0.0, r=1.0, B=3.5077e-6, R=4.0, L=2.75e-6, K_t=0.0274, K_b=0.0274)
-
-
-def same_bits(a, b) -> bool:
-    """Equal arrays, NaN where NaN, signs of zeros included."""
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
 def same_values(a, b) -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from exact import same_bits
 from hypothesis import given, settings
 from strategies import manual_gains, plants
 
@@ -19,12 +20,6 @@ from robolab.core import locus as L
 from robolab.core import response as R
 
 CTMS = Motor(J_m=3.2284e-6, J_l=0.0, r=1.0, B=3.5077e-6, R=4.0, L=2.75e-6, K_t=0.0274, K_b=0.0274)
-
-
-def same_bits(a, b) -> bool:
-    """Equal arrays, NaN where NaN, signs of zeros included."""
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
 def ref_rows(num, den, gains: np.ndarray) -> tuple[np.ndarray, float | None]:
