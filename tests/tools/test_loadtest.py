@@ -125,11 +125,26 @@ def test_the_table_is_printed(overshoot_run: tuple[int, dict[str, Any], str]) ->
     assert "load average at start: " in text and "\nbudgets:\n" in text
 
 
+def test_the_machine_baseline_is_measured_in_the_same_run(
+    overshoot_run: tuple[int, dict[str, Any], str],
+) -> None:
+    """One frame alone is measured before the class; CPU per frame is printed as its ratio."""
+    _, doc, text = overshoot_run
+    fig = doc["figures"]
+    ref = fig["reference_frame_ms"]
+    assert math.isfinite(ref) and ref > 0
+    assert doc["cpu_per_push_over_reference"] == pytest.approx(fig["server_cpu_ms_per_push"] / ref)
+    ratio = doc["cpu_per_push_over_reference"]
+    assert f" per pushed frame = {ratio:.2f}x one frame alone\n" in text
+    assert f"one overshoot frame alone {ref:.2f} ms CPU (measured before the class" in text
+
+
 def test_a_gain_edit_is_read_back_from_the_closed_loop_poles(tmp_path: Path) -> None:
     """Kp: the gains switch to manual, and every typed gain decodes from the poles drawn."""
     rc, doc, _ = run_loadtest(
-        tmp_path, "--clients", "1", "--seconds", "2", "--input", "Kp", "--no-warmup"
-    )
+        tmp_path, "--clients", "1", "--seconds", "2", "--input", "Kp", "--no-warmup",
+        "--no-reference",
+    )  # fmt: skip
     fig = doc["figures"]
     assert rc == 0 and fig["errors"] == []
     s = fig["per_student"][0]

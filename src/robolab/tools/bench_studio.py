@@ -6,6 +6,9 @@ Prints the median time of
   updates inside ``atomic()``; a viser server with no browser attached);
 and, as the baseline measured in the same run, python-control computing only a root locus
 (``root_locus_map``) and a step response of the same loop. The ratio is frame / baseline.
+
+``--frame-only`` prints only the frame's CPU and wall medians, as one JSON line: ``robolab
+loadtest`` runs it before the class connects, as this machine's speed (one frame alone).
 """
 
 from __future__ import annotations
@@ -14,11 +17,12 @@ import argparse
 import contextlib
 import functools
 import io
+import json
 import statistics
 import time
 from collections.abc import Callable
 
-__all__ = ["main"]
+__all__ = ["frame_alone", "main"]
 
 
 def _median_ms(fn: Callable[[], object], repeat: int) -> float:
@@ -31,19 +35,62 @@ def _median_ms(fn: Callable[[], object], repeat: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def frame_alone(repeat: int) -> tuple[float, float]:
+    """Medians of one overshoot-slider event on a real session until its frame is pushed
+    (a viser server with no browser attached): (CPU of this process, wall) [ms].
+
+    The CPU is the whole process's (the session's compute thread does the work), so run it
+    where nothing else computes: it is this machine's cost of a frame alone.
+    """
+    import viser
+
+    from ..app.session import Session
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        s = Session(server, robot=None, name="bench")
+        s.wait_settled(60)
+        slider = s.panels.inputs["overshoot_pct"]
+        cpu: list[float] = []
+        wall: list[float] = []
+        for k in range(repeat + 1):
+            n = s.frames
+            c0, t0 = time.process_time(), time.perf_counter()
+            slider.value = 4.0 + 0.01 * (k % 200)
+            s.wait_settled(60)
+            if s.frames != n + 1:  # the event must have made exactly one frame
+                raise RuntimeError(f"bench_studio: {s.frames - n} frames for one slider event")
+            if k:  # the first one warms the caches
+                cpu.append(time.process_time() - c0)
+                wall.append(time.perf_counter() - t0)
+        s.close()
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+    return 1e3 * statistics.median(cpu), 1e3 * statistics.median(wall)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one line per case."""
     ap = argparse.ArgumentParser(prog="python -m robolab.tools.bench_studio", description=__doc__)
     ap.add_argument("--repeat", type=int, default=30, help="timed runs per case (default 30)")
+    ap.add_argument(
+        "--frame-only",
+        action="store_true",
+        help='print only {"cpu_ms": ..., "wall_ms": ...} of the slider event, as JSON',
+    )
     args = ap.parse_args(argv)
+    if args.frame_only:
+        cpu_ms, wall_ms = frame_alone(args.repeat)
+        print(json.dumps({"cpu_ms": cpu_ms, "wall_ms": wall_ms}))
+        return 0
 
     import control
     import numpy as np
-    import viser
 
     from ..app.model import DEFAULTS, compute, inputs_from_preset
     from ..app.presets import PRESETS
-    from ..app.session import Session
 
     print(f"robolab studio frame benchmark, median of {args.repeat} runs")
     rows = []
@@ -71,29 +118,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"{base:7.2f} ms   ratio {ms / base:5.2f}"
             )
 
-    with contextlib.redirect_stdout(io.StringIO()):
-        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        s = Session(server, robot=None, name="bench")
-        s.wait_settled(60)
-        slider = s.panels.inputs["overshoot_pct"]
-        k = [0]
-
-        def event() -> None:
-            k[0] += 1
-            slider.value = 4.0 + 0.01 * (k[0] % 200)
-            s.wait_settled(60)
-
-        ms = _median_ms(event, args.repeat)
-        base = statistics.median(r[3] for r in rows if r[0] == "handbook" and r[1] == "PD")
-        print(
-            f"frame    handbook  PD   {ms:7.2f} ms   (slider event -> pushed)   "
-            f"ratio to python-control locus+step {ms / base:5.2f}"
-        )
-        s.close()
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            server.stop()
+    cpu_ms, ms = frame_alone(args.repeat)
+    base = statistics.median(r[3] for r in rows if r[0] == "handbook" and r[1] == "PD")
+    print(
+        f"frame    handbook  PD   {ms:7.2f} ms   (slider event -> pushed; {cpu_ms:.2f} ms CPU)   "
+        f"ratio to python-control locus+step {ms / base:5.2f}"
+    )
     return 0
 
 

@@ -229,6 +229,18 @@ class Figures:
     split: tuple[int, ...] = ()
     """Connections held by each studio process listening on the port, largest first (read
     from /proc once the class connected; empty without the server's pid)."""
+    reference_frame_ms: float | None = None
+    """This machine's speed, the baseline of the same run: CPU of one overshoot-slider frame
+    computed alone, in a process of its own, while the studio idled before the class
+    (:func:`robolab.tools.bench_studio.frame_alone`, median) [ms]. None: not measured
+    (``--no-reference``, or attached with ``--url``)."""
+
+    @property
+    def cpu_per_push_over_reference(self) -> float | None:
+        """Server CPU per pushed frame / one frame alone (1.0: no cost for sharing)."""
+        if self.server_cpu_ms_per_push is None or not self.reference_frame_ms:
+            return None
+        return self.server_cpu_ms_per_push / self.reference_frame_ms
 
     @property
     def edits(self) -> bool:
@@ -965,7 +977,12 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
             (
                 "server CPU",
                 f"{_f(fig.server_cpu_cores, '.2f')} cores, "
-                f"{_f(fig.server_cpu_ms_per_push, '.2f', ' ms')} per pushed frame",
+                f"{_f(fig.server_cpu_ms_per_push, '.2f', ' ms')} per pushed frame"
+                + (
+                    f" = {fig.cpu_per_push_over_reference:.2f}x one frame alone"
+                    if fig.cpu_per_push_over_reference is not None
+                    else ""
+                ),
             ),
             (
                 "server memory (RSS)",
@@ -979,6 +996,14 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
         rows.append(("server CPU and memory", "not measured (attached without --server-pid)"))
     if fig.server_errors is not None:
         rows.append(("server log errors", f"{len(fig.server_errors)} lines ({fig.server_log})"))
+    if fig.reference_frame_ms is not None:
+        rows.append(
+            (
+                "this machine (baseline)",
+                f"one overshoot frame alone {fig.reference_frame_ms:.2f} ms CPU "
+                "(measured before the class, studio idle)",
+            )
+        )
     if len(fig.split) > 1:
         rows.append(("students per studio process", " / ".join(str(n) for n in fig.split)))
     if fig.backends:
@@ -1090,6 +1115,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_false",
         help="skip the warm-up student whose visit sets the memory baseline",
     )
+    parser.add_argument(
+        "--no-reference",
+        dest="reference",
+        action="store_false",
+        help="skip the baseline (one frame computed alone on this machine, ~10 s, before the "
+        "class; only measured for a studio started here)",
+    )
     parser.add_argument("--check", action="store_true", help="exit 1 when a budget is missed")
     parser.add_argument("--json", default=None, metavar="FILE", help="write every figure here")
     parser.add_argument(
@@ -1164,6 +1196,18 @@ def run_coroutine(coro: Coroutine[Any, Any, T]) -> T:
     return result[0]
 
 
+def reference_frame_ms(timeout: float = 300.0) -> float:
+    """CPU of one frame computed alone on this machine [ms]: ``python -m
+    robolab.tools.bench_studio --frame-only`` in a process of its own (the load test's
+    client keeps no studio in its own memory)."""
+    cmd = [sys.executable, "-m", "robolab.tools.bench_studio", "--frame-only", "--repeat", "40"]
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=True)
+        return float(json.loads(done.stdout.strip().splitlines()[-1])["cpu_ms"])
+    except (subprocess.SubprocessError, OSError, ValueError, KeyError, IndexError) as exc:
+        raise LoadTestError(f"the baseline frame (bench_studio --frame-only): {exc}") from exc
+
+
 def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None]:
     """Start (or attach to) the studio and measure; (figures, the studio's command line), or
     (None, None) after printing why it could not run."""
@@ -1178,6 +1222,7 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
             log_path = Path(tempfile.mkdtemp(prefix="robolab-loadtest-")) / "serve.log"
         studio = StudioProcess(log_path, args.robot, args.workers)
     old_interval = sys.getswitchinterval()
+    reference: float | None = None
     failure = ""
     raw: dict[str, Any] = {}
     try:
@@ -1186,6 +1231,8 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
             url, pid = studio.url, studio.pid
         else:
             url, pid = args.url, args.server_pid
+        if studio is not None and args.reference:
+            reference = reference_frame_ms()
         # Timestamps are taken on the event loop's thread: keep other threads' slices short.
         sys.setswitchinterval(0.001)
         raw = run_coroutine(_measure(args, url, pid))
@@ -1213,6 +1260,7 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
         errors,
         exit_code,
     )
+    fig = dataclasses.replace(fig, reference_frame_ms=reference)
     return fig, studio.command if studio is not None else None
 
 
@@ -1232,6 +1280,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         doc = {
             "figures": dataclasses.asdict(fig),
+            "cpu_per_push_over_reference": fig.cpu_per_push_over_reference,
             "budgets": [dataclasses.asdict(v) for v in verdicts],
             "command": sys.argv,
             "server_command": server_command,
