@@ -20,7 +20,11 @@ from typing import Any
 import pytest
 from hypothesis import settings
 
-settings.register_profile("ci", derandomize=True, print_blob=True)
+# No deadline in either profile: hypothesis's default (200 ms per example) is a timed test,
+# and the suite must pass on a busy or slow machine (this project's CI machine has run up to
+# four times slower from one day to the next).
+settings.register_profile("default", deadline=None)
+settings.register_profile("ci", derandomize=True, print_blob=True, deadline=None)
 
 # robolab serve keeps a class directory in the user's data directory by default: tests (and
 # the studios they start as subprocesses) keep theirs in a temporary one instead.

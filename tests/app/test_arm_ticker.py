@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import itertools
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 from arm_sinks import Recorder
 
+from robolab.app import arm_runner
 from robolab.app.arm_plan import ArmPlan, arm_defaults, build_reference, robot_by_name
 from robolab.app.arm_preview import compute_arm
 from robolab.app.arm_runner import MAX_STEPS_PER_TICK, ArmRunner, Tick
@@ -50,6 +52,16 @@ def assert_ticks_follow(ticks: list[Tick], traj: Trajectory) -> None:
             assert tick.theta == pytest.approx(traj.q[k], rel=1e-9, abs=1e-12)
             checked += 1
     assert checked > 5
+
+
+def wait_until(cond: Callable[[], bool], timeout: float) -> bool:
+    """Poll ``cond`` until it holds (True) or ``timeout`` seconds pass (False)."""
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 @pytest.fixture
@@ -213,3 +225,27 @@ def test_a_replan_mid_motion_starts_from_the_pose_shown(runners: list[ArmRunner]
     moved = sink.snapshot()[-1]
     assert moved.t > shown.t and not np.array_equal(moved.theta, shown.theta)
     assert r.internal_errors == []
+
+
+def test_an_extra_ticker_thread_leaves_while_the_queue_holds_a_tick(
+    runners: list[ArmRunner], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A thread above TICKER_THREADS that takes no tick for TICKER_IDLE_EXIT ends though the
+    queue is never empty (as while arms play); the threads below it stay."""
+    ticker = arm_runner._Ticker()
+    monkeypatch.setattr(arm_runner, "_TICKER", ticker)
+    monkeypatch.setattr(arm_runner, "TICKER_IDLE_EXIT", 0.5)
+    r = ArmRunner(Recorder(), name="test-extra-thread")
+    runners.append(r)
+    with ticker._cond:
+        # A tick due in ten minutes keeps the queue non-empty for the whole test.
+        ticker._push(r, time.monotonic() + 600.0)
+        while ticker._threads < arm_runner.TICKER_THREADS:
+            ticker._start_thread()
+        ticker._start_thread()  # an extra thread, as a slow tick would have started
+        assert ticker._threads == arm_runner.TICKER_THREADS + 1
+    assert wait_until(lambda: ticker.threads == arm_runner.TICKER_THREADS, 120), (
+        "the extra thread never left"
+    )
+    with ticker._cond:
+        assert len(ticker._queue) == 1 and r._sched == "queued"

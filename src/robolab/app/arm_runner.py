@@ -107,7 +107,8 @@ TICKER_SLOW_TICK = 2.0 / FPS
 TICKER_STANDBY = 0.015
 """Seconds a due tick waits for the first ticker thread before the next one takes it."""
 TICKER_IDLE_EXIT = 30.0
-"""Seconds an extra ticker thread (above :data:`TICKER_THREADS`) waits idle before it ends."""
+"""Seconds an extra ticker thread (above :data:`TICKER_THREADS`) goes without a tick before it
+ends, whether or not arms are playing (the threads below it take the ticks first)."""
 REPLAY_BYTES = 1_000_000
 """Samples of a run from the plan's start kept for a replay after Reset, at most [bytes]
 (48 bytes per step for a 2-joint arm: its longest move; a run that outgrows it is simulated
@@ -719,10 +720,12 @@ class _Ticker:
         )
         th.start()
 
-    def _next(self, rank: int) -> ArmRunner | None:
-        """Wait for the next due runner (None: this extra thread idled long enough)."""
+    def _next(self, rank: int, idle_since: float) -> ArmRunner | None:
+        """Wait for the next due runner (None: this extra thread took no tick for
+        :data:`TICKER_IDLE_EXIT` seconds since ``idle_since``, its start or its last tick)."""
         q = self._queue
         delay = rank * TICKER_STANDBY
+        extra = rank >= TICKER_THREADS
         with self._cond:
             self._idle += 1
             try:
@@ -732,15 +735,19 @@ class _Ticker:
                     now = time.monotonic()
                     if q and q[0][0] + delay <= now:
                         break
-                    timeout = q[0][0] + delay - now if q else TICKER_IDLE_EXIT
-                    if (
-                        not self._cond.wait(timeout)
-                        and not q
-                        and rank >= TICKER_THREADS
-                        and rank == self._threads - 1
-                    ):
+                    # An extra thread ends once it has taken no tick for TICKER_IDLE_EXIT,
+                    # queue or no queue: while arms play the queue is never empty, and the
+                    # threads below it (a shorter standby) take every tick they can.
+                    newest = extra and rank == self._threads - 1
+                    left = idle_since + TICKER_IDLE_EXIT - now
+                    if newest and left <= 0:
                         self._threads -= 1  # the newest extra thread ends first
+                        self._cond.notify_all()  # the next newest may be due to end too
                         return None
+                    timeout = q[0][0] + delay - now if q else math.inf
+                    if newest:
+                        timeout = min(timeout, left)
+                    self._cond.wait(None if timeout == math.inf else timeout)
                 when, _seq, _token, runner = heapq.heappop(q)
             finally:
                 self._idle -= 1
@@ -762,8 +769,9 @@ class _Ticker:
             return runner
 
     def _work(self, rank: int) -> None:
+        idle_since = time.monotonic()
         while True:
-            runner = self._next(rank)
+            runner = self._next(rank, idle_since)
             if runner is None:
                 return
             due: float | None
@@ -774,6 +782,7 @@ class _Ticker:
                 _log.error("robolab arm ticker: %s: %s", runner.name, exc)
                 due, closed = None, False
             runner._tick_thread = 0
+            idle_since = time.monotonic()
             with self._cond:
                 self._started.pop(rank, None)
                 if closed:
