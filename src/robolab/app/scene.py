@@ -43,6 +43,7 @@ __all__ = [
     "load_urdf",
     "playback_rate",
     "resolve_robot",
+    "urdf_lock",
 ]
 
 PLAY_FPS = 30.0
@@ -80,6 +81,11 @@ _URDF_LOCK = threading.Lock()
 # Sessions share each robot's yourdfpy model (loaded once, meshes and all); ViserUrdf
 # mutates its configuration in update_cfg() and reads transforms back, so every use of a
 # shared model is serialised by this lock (held for microseconds per frame).
+
+
+def urdf_lock() -> threading.Lock:
+    """The lock every use of a shared yourdfpy model holds (benchmarks driving one directly)."""
+    return _URDF_LOCK
 
 
 def load_urdf(robot: Robot) -> None:

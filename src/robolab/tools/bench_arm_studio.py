@@ -101,7 +101,7 @@ def _baseline(robot_name: str, repeat: int) -> tuple[float, float]:
     from viser.extras import ViserUrdf
 
     from ..app.arm_plan import robot_by_name
-    from ..app.scene import _URDF_LOCK, RobotView
+    from ..app.scene import RobotView, urdf_lock
 
     robot = robot_by_name(robot_name)
     with contextlib.redirect_stdout(io.StringIO()):
@@ -114,7 +114,7 @@ def _baseline(robot_name: str, repeat: int) -> tuple[float, float]:
         def naive() -> float:
             t0 = time.perf_counter()
             for th in thetas:
-                with _URDF_LOCK, server.atomic():
+                with urdf_lock(), server.atomic():
                     ref.update_cfg(robot.display_cfg(th))
             return (time.perf_counter() - t0) / repeat
 
