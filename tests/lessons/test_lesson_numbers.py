@@ -307,6 +307,23 @@ def _time_to_2pct(lesson_id: str, title: str, solved: bool) -> float:
     return float(traj.t[i + 1])
 
 
+NUDGES = 40
+"""Targets a millionth of a degree apart that :func:`_nudged` runs."""
+
+
+@functools.cache
+def _nudged(lesson_id: str, title: str, solved: bool) -> tuple[tuple[float, bool], ...]:
+    """(final end-effector error [m], saturated) of the preview at that step for :data:`NUDGES`
+    targets 1e-6 degree apart on joint 1 (the first is the step's own target)."""
+    inp = inputs_at(lesson_id, title, solved)
+    runs = []
+    for i in range(NUDGES):
+        frame = compute({**inp, "target_1": float(inp["target_1"]) + 1e-6 * i})
+        assert frame.arm is not None, (lesson_id, title)
+        runs.append((float(frame.arm.names["final_ee_error"]), bool(frame.arm.names["saturated"])))
+    return tuple(runs)
+
+
 def _clipped(lesson_id: str, title: str, v_max: float, anti_windup: bool = False):
     """(overshoot, 2 % settling time [s]) of the studio's clipped-amplifier simulation."""
     frame = frame_at(lesson_id, title)
@@ -1646,11 +1663,28 @@ CLAIMS: tuple[Claim, ...] = (
         ("0.02",),
         lambda: (robot_named("planar_2r").info.singularity_warning,),
     ),
-    Computed(
+    Fact(
         CA,
-        "the joints saturate and the arm stops 26.1 mm short",
-        ("26.1",),
-        lambda: (1e3 * A(CA, "Stretched out: a singularity", False)["final_ee_error"],),
+        "grow without bound near the goal and the joints saturate",
+        lambda: all(sat for _, sat in _nudged(CA, "Stretched out: a singularity", False)),
+    ),
+    Fact(
+        CA,
+        "anywhere from under a millimetre to over a centimetre short",
+        lambda: (
+            min(e for e, _ in _nudged(CA, "Stretched out: a singularity", False)) < 1e-3
+            and max(e for e, _ in _nudged(CA, "Stretched out: a singularity", False)) > 1e-2
+        ),
+    ),
+    Fact(
+        CA,
+        "without saturating, whatever the nudge",
+        lambda: (
+            not any(sat for _, sat in _nudged(CA, "Stretched out: a singularity", True))
+            and max(e for e, _ in _nudged(CA, "Stretched out: a singularity", True))
+            - min(e for e, _ in _nudged(CA, "Stretched out: a singularity", True))
+            < 1e-6
+        ),
     ),
     Computed(
         CA,
