@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import zstandard
 
+from robolab.app.workers import default_workers
 from robolab.tools import loadtest
 from robolab.tools.editlog import EditLog
 from robolab.tools.loadtest import Figures, check_budgets, log_errors
@@ -106,6 +107,17 @@ def test_the_server_is_measured_and_its_log_is_clean(
     assert fig["server_errors"] == [] and fig["server_exit_code"] == 0
     assert doc["server_command"][-4:-2] == ["--host", "127.0.0.1"]
     assert "--workers" not in doc["server_command"]
+
+
+def test_the_memory_start_follows_a_warm_up_in_every_studio_process(
+    overshoot_run: tuple[int, dict[str, Any], str],
+) -> None:
+    """Warm-up students visit each studio process before the memory start is taken."""
+    fig = overshoot_run[1]["figures"]
+    processes = len(fig["split"])  # one count per listening process, students or not
+    assert processes == default_workers()
+    assert fig["warmed"] == [processes, processes]
+    assert f"after warming {processes} of {processes} studio processes" in overshoot_run[2]
 
 
 def test_the_json_has_every_field(overshoot_run: tuple[int, dict[str, Any], str]) -> None:
@@ -357,6 +369,7 @@ def _figures(**changes: Any) -> Figures:
         server_cpu_ms_per_push=0.8,
         rss_idle_mb=150.0,
         rss_start_mb=200.0,
+        warmed=(2, 2),
         rss_connected_mb=260.0,
         rss_after_mb=210.0,
         rss_per_student_mb=2.0,

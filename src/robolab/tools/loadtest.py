@@ -43,7 +43,13 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from .probes import INPUTS, LoadTestError, Probe, make_probe
-from .procstat import TreeSample, connections_by_process, loadavg, sample_tree
+from .procstat import (
+    TreeSample,
+    connections_by_process,
+    connections_per_pid,
+    loadavg,
+    sample_tree,
+)
 from .student import Student
 
 T = TypeVar("T")
@@ -195,7 +201,10 @@ class Figures:
     rss_idle_mb: float | None
     """Server tree's resident memory once listening, before any student [MB]."""
     rss_start_mb: float | None
-    """After one warm-up student came and left (the start of the budgets) [MB]."""
+    """After the warm-up students came and left, one in each studio process (the start of
+    the budgets) [MB]."""
+    warmed: tuple[int, int] | None
+    """(studio processes the warm-up visited, processes); None without a warm-up."""
     rss_connected_mb: float | None
     """Largest while everyone was connected [MB]."""
     rss_after_mb: float | None
@@ -647,20 +656,39 @@ def _median(xs: list[float]) -> float | None:
     return float(statistics.median(xs)) if xs else None
 
 
-async def _warm_up(url: str, probe: Probe, timeout: float) -> None:
-    """One student comes, sees a first plot and leaves (imports and caches of the studio's
-    first session then do not count as the class's memory)."""
-    s = Student(-1, url, probe, 1)
-    try:
-        await s.connect(timeout)
-        await s.wait_first_plot(timeout)
-    except LoadTestError:
-        raise LoadTestError(
-            f"the warm-up student got no first plot within {timeout:g} s"
-            + (f" ({s.error})" if s.error else "")
-        ) from None
-    finally:
-        await s.close()
+WARM_TRIES = 8
+"""Warm-up visits at most, per studio process, before the start is taken anyway."""
+
+
+async def _warm_up(url: str, probe: Probe, timeout: float, pid: int | None) -> tuple[int, int]:
+    """Students come one at a time, see a first plot, do what the class will do before its
+    window (:meth:`Probe.prepare`: Play pressed, gains switched to manual, ...) and leave,
+    until every studio process of ``pid``'s tree has had one: the imports and caches of a
+    process's first session (and of its first arm move) then do not count as the class's
+    memory. The kernel hands each connection to a ``--workers`` process by a hash of its
+    address, so a process may take a few visits. Returns (processes visited, processes);
+    without ``pid`` one visit, (1, 1)."""
+    port = urlsplit(url).port or 80
+    pending = set(connections_per_pid(pid, port)) if pid is not None else set()
+    total = max(len(pending), 1)
+    for k in range(WARM_TRIES * total):
+        s = Student(-1 - k, url, probe, 1)
+        try:
+            await s.connect(timeout)
+            await s.wait_first_plot(timeout)
+            if pid is not None:
+                pending -= {p for p, n in connections_per_pid(pid, port).items() if n}
+            await probe.prepare(s, timeout)
+        except LoadTestError:
+            raise LoadTestError(
+                f"the warm-up student got no first plot within {timeout:g} s"
+                + (f" ({s.error})" if s.error else "")
+            ) from None
+        finally:
+            await s.close()
+        if not pending:
+            break
+    return total - len(pending), total
 
 
 async def _connect_all(
@@ -706,7 +734,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
     out["rss_idle"] = first.rss_bytes if first else None
     timeout = float(cfg.timeout)
     if cfg.warmup:
-        await _warm_up(url, probe, timeout)
+        out["warmed"] = await _warm_up(url, probe, timeout, pid)
         out["rss_start"] = await mem.settled()
     else:
         out["rss_start"] = out["rss_idle"]
@@ -880,6 +908,7 @@ def _figures(
         server_cpu_ms_per_push=1e3 * cpu[0] / pushes if cpu and pushes else None,
         rss_idle_mb=mb(rss["rss_idle"]),
         rss_start_mb=mb(rss["rss_start"]),
+        warmed=tuple(raw["warmed"]) if raw.get("warmed") else None,
         rss_connected_mb=mb(rss["rss_connected"]),
         rss_after_mb=mb(rss["rss_after"]),
         rss_per_student_mb=per_student,
@@ -989,7 +1018,12 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
                 f"idle {_f(fig.rss_idle_mb)} / start {_f(fig.rss_start_mb)} / connected "
                 f"{_f(fig.rss_connected_mb)} / after {_f(fig.rss_after_mb)} MB; "
                 f"{_f(fig.rss_per_student_mb, '.2f')} MB per student, after-start "
-                f"{_f(fig.rss_after_over_start_pct, '+.1f', ' %')}",
+                f"{_f(fig.rss_after_over_start_pct, '+.1f', ' %')}"
+                + (
+                    f" (start: after warming {fig.warmed[0]} of {fig.warmed[1]} studio processes)"
+                    if fig.warmed
+                    else ""
+                ),
             ),
         ]
     else:
@@ -1113,7 +1147,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-warmup",
         dest="warmup",
         action="store_false",
-        help="skip the warm-up student whose visit sets the memory baseline",
+        help="skip the warm-up students (one in each studio process, doing what the class "
+        "will do before its window) whose visits set the memory baseline",
     )
     parser.add_argument(
         "--no-reference",

@@ -12,7 +12,14 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["TreeSample", "connections_by_process", "descendants", "loadavg", "sample_tree"]
+__all__ = [
+    "TreeSample",
+    "connections_by_process",
+    "connections_per_pid",
+    "descendants",
+    "loadavg",
+    "sample_tree",
+]
 
 _PROC = Path("/proc")
 _TICKS = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
@@ -117,6 +124,12 @@ def _socket_inodes(pid: int) -> set[str]:
 def connections_by_process(root: int, port: int) -> list[int]:
     """Established TCP connections on local ``port`` held by each process of ``root``'s
     tree that listens on it (the studio, or each ``--workers`` process), largest first."""
+    return sorted(connections_per_pid(root, port).values(), reverse=True)
+
+
+def connections_per_pid(root: int, port: int) -> dict[int, int]:
+    """Established TCP connections on local ``port`` by process id, for each process of
+    ``root``'s tree that listens on it."""
     listening: dict[str, str] = {}  # socket inode -> state, for local port ``port``
     for name in ("tcp", "tcp6"):
         try:
@@ -127,9 +140,9 @@ def connections_by_process(root: int, port: int) -> list[int]:
             f = line.split()
             if len(f) > 9 and int(f[1].rsplit(":", 1)[1], 16) == port:
                 listening[f[9]] = f[3]  # 0A: LISTEN, 01: ESTABLISHED
-    counts = []
+    counts: dict[int, int] = {}
     for pid in descendants(root):
         states = [listening[i] for i in _socket_inodes(pid) if i in listening]
         if "0A" in states:
-            counts.append(states.count("01"))
-    return sorted(counts, reverse=True)
+            counts[pid] = states.count("01")
+    return counts
