@@ -161,3 +161,43 @@ def test_a_long_job_lets_the_second_thread_start_after_the_overlap_time() -> Non
         block.set()
         for w in workers:
             w.close()
+
+
+def test_a_wake_does_not_rouse_a_thread_waiting_for_its_turn() -> None:
+    """Wakes while a young job runs leave the thread waiting for its turn asleep."""
+    from robolab.app.worker import ComputePool
+
+    checks: list[float] = []
+
+    class Counting(ComputePool):
+        def _turn_in(self) -> float:
+            checks.append(time.monotonic())
+            return super()._turn_in()
+
+    pool = Counting(2, name="test-asleep", overlap=600.0)
+    block, started = threading.Event(), threading.Event()
+
+    def long_job() -> None:
+        started.set()
+        block.wait(60)
+
+    first = CoalescingWorker(long_job, pool=pool)
+    calls: list[int] = []
+    others = [CoalescingWorker(lambda i=i: calls.append(i), pool=pool) for i in range(30)]
+    try:
+        first.wake()
+        assert started.wait(60)
+        for w in others:
+            w.wake()
+            time.sleep(0.001)  # room for a roused thread to look again (it must not)
+        # The second thread looked once (the first wake found it idle), then slept on.
+        assert len(checks) <= 2, f"{len(checks)} turn checks for 30 wakes"
+        assert calls == []  # and nothing ran beside the young job
+        block.set()
+        for w in others:
+            assert w.wait_idle(60)
+        assert sorted(calls) == list(range(30))
+    finally:
+        block.set()
+        for w in (first, *others):
+            w.close()

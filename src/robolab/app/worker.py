@@ -72,6 +72,12 @@ class ComputePool:
         # close) does not wake an idle thread to take the next job from the thread that
         # just finished one (a hand-over to another core for nothing).
         self._work = threading.Condition(lock)
+        # Why a third: a thread waiting for its turn (another thread's job is young) has a
+        # timeout that says when it may start, so a new wake has nothing to tell it. Woken
+        # by every enqueue, it took the interpreter lock once per student edit just to wait
+        # again, cutting into the frame being computed (issue 11, py-spy --gil under load:
+        # Condition.notify was 5.6 % of a studio process's held lock).
+        self._turn = threading.Condition(lock)
         self._overlap = float(overlap)
         self._started: dict[int, float] = {}  # thread id -> start of its job [monotonic s]
         self._queue: collections.deque[CoalescingWorker] = collections.deque()
@@ -117,9 +123,9 @@ class ComputePool:
                 wait = self._turn_in()
                 if wait <= 0:
                     break
-                # Another thread's job is young: wait for it to end (this thread then finds
-                # the queue empty or that thread's next job) or to turn long.
-                self._work.wait(wait)
+                # Another thread's job is young: wait for it to turn long (when it ends, that
+                # thread takes the next job itself).
+                self._turn.wait(wait)
             w = self._queue.popleft()
             w._queued = False
             if w._closed or not w._pending:
