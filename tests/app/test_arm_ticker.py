@@ -54,16 +54,6 @@ def assert_ticks_follow(ticks: list[Tick], traj: Trajectory) -> None:
     assert checked > 5
 
 
-def wait_until(cond: Callable[[], bool], timeout: float) -> bool:
-    """Poll ``cond`` until it holds (True) or ``timeout`` seconds pass (False)."""
-    end = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.01)
-    return True
-
-
 @pytest.fixture
 def runners() -> Iterator[list[ArmRunner]]:
     """Runners made by a test, closed after it."""
@@ -228,7 +218,9 @@ def test_a_replan_mid_motion_starts_from_the_pose_shown(runners: list[ArmRunner]
 
 
 def test_an_extra_ticker_thread_leaves_while_the_queue_holds_a_tick(
-    runners: list[ArmRunner], monkeypatch: pytest.MonkeyPatch
+    runners: list[ArmRunner],
+    monkeypatch: pytest.MonkeyPatch,
+    wait_until: Callable[..., bool],
 ) -> None:
     """A thread above TICKER_THREADS that takes no tick for TICKER_IDLE_EXIT ends though the
     queue is never empty (as while arms play); the threads below it stay."""
