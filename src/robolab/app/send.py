@@ -6,8 +6,8 @@ sample, sent raw and uncompressed); :func:`set_uplot` sends the compact form of
 handle's stored props and queues the same ``GuiUpdateMessage`` the setter would, so the
 handle reads back what the browser got; :func:`rebuild_uplot` replaces a chart whose series,
 axes or padding change (see its docstring for the client race it avoids); :func:`set_wxyz`
-turns a scene node without the setter's closeness test. Checked against
-viser 1.1.1 (pinned <1.2).
+turns a scene node without the setter's closeness test; :func:`send_at_once` lets a tab's
+frames leave as soon as they are pushed. Checked against viser 1.1.1 (pinned <1.2).
 """
 
 from __future__ import annotations
@@ -21,7 +21,35 @@ from .widgets import empty_plot
 
 _encode = msgspec.msgpack.Encoder().encode
 
-__all__ = ["packed", "rebuild_uplot", "set_if_changed", "set_uplot", "set_wxyz"]
+__all__ = [
+    "packed",
+    "rebuild_uplot",
+    "send_at_once",
+    "set_if_changed",
+    "set_uplot",
+    "set_wxyz",
+]
+
+
+def send_at_once(client: Any) -> bool:
+    """Let the messages of ``client`` (one tab's ``viser.ClientHandle``) go out as soon as
+    they are pushed; whether it applied (False for a shared server or other internals).
+
+    After each send, viser's per-client buffer waits ``window_duration_sec`` (1/60 s) before
+    it looks for the next message, so that messages pushed one by one go out together. A
+    session pushes each frame inside one ``atomic()`` block, which is one window already;
+    the wait only held the next frame back by up to 16.7 ms and cost the event loop one
+    more timer wake-up per frame. ``robolab loadtest --clients 30``, 6 alternating pairs on
+    a noisy 2-core VM (issue 11 note): median p50 40.5 -> 23.7 ms, p95 95.4 -> 78.6 ms, CPU
+    per pushed frame 3.16 -> 3.01 ms, bytes per push unchanged; 30 arms playing unchanged.
+    viser's shared broadcast buffer keeps its window."""
+    conn = getattr(client, "_websock_connection", None)
+    get = getattr(conn, "get_message_buffer", None)
+    buf = get() if callable(get) else None
+    if buf is None or not isinstance(getattr(buf, "window_duration_sec", None), float):
+        return False
+    buf.window_duration_sec = 0.0
+    return True
 
 
 def set_uplot(handle: Any, data: tuple[Any, ...]) -> None:

@@ -49,6 +49,7 @@ from .panes.simulation import SimulationPane
 from .panes.specs import SpecsPane
 from .panes.status import StatusPane
 from .panes.view import ViewPane
+from .send import send_at_once
 from .widgets import Echo, Panels
 from .worker import CoalescingWorker
 
@@ -147,6 +148,7 @@ class Session:
         self._seat = seat
         # Before any widget exists: the inputs' handlers run where their events arrive.
         callbacks.install(getattr(target, "gui", None))
+        send_at_once(target)  # a tab's frames leave as soon as they are pushed
         self._build(robot, lessons, lesson, classroom)
         self.worker = CoalescingWorker(self._job, name=f"robolab-{self.name}")
         if not self._alive():
