@@ -674,16 +674,20 @@ async def _warm_up(url: str, probe: Probe, timeout: float, pid: int | None) -> t
     for k in range(WARM_TRIES * total):
         s = Student(-1 - k, url, probe, 1)
         try:
-            await s.connect(timeout)
-            await s.wait_first_plot(timeout)
+            try:
+                await s.connect(timeout)
+                await s.wait_first_plot(timeout)
+            except LoadTestError:
+                raise LoadTestError(
+                    f"the warm-up student got no first plot within {timeout:g} s"
+                    + (f" ({s.error})" if s.error else "")
+                ) from None
             if pid is not None:
                 pending -= {p for p, n in connections_per_pid(pid, port).items() if n}
-            await probe.prepare(s, timeout)
-        except LoadTestError:
-            raise LoadTestError(
-                f"the warm-up student got no first plot within {timeout:g} s"
-                + (f" ({s.error})" if s.error else "")
-            ) from None
+            try:
+                await probe.prepare(s, timeout)
+            except LoadTestError as exc:
+                raise LoadTestError(f"the warm-up student's preparation failed: {exc}") from None
         finally:
             await s.close()
         if not pending:
