@@ -221,8 +221,8 @@ def _frame(messages: list[dict[str, Any]], arrays: list[np.ndarray]) -> bytes:
 
 
 def test_decode_frame_resolves_binary_placeholders() -> None:
-    """Arrays after the msgpack part come back with their dtype, whatever the padding; a
-    script message keeps only its type."""
+    """Arrays after the msgpack part come back with their dtype, whatever the padding and
+    however deep in lists; lists of numbers as they are; a script message keeps only its type."""
     a = np.arange(5, dtype="<f8")
     b = np.array([1.5, 2.5, 3.5], dtype="<f4")
     msgs: list[dict[str, Any]] = [
@@ -232,7 +232,9 @@ def test_decode_frame_resolves_binary_placeholders() -> None:
             "updates": {
                 "data": [
                     {"__binary_index": 0, "dtype": "<f8"},
+                    [0.5, 0.5, 0.5],
                     {"__binary_index": 1, "dtype": "<f4"},
+                    [1.0, [2.0, {"__binary_index": 0, "dtype": "<f8"}]],
                 ]
             },
         },
@@ -242,7 +244,9 @@ def test_decode_frame_resolves_binary_placeholders() -> None:
     assert out[1] == {"type": "RunJavascriptMessage"}
     data = out[0]["updates"]["data"]
     assert data[0].dtype == np.dtype("<f8") and data[0].tolist() == a.tolist()
-    assert data[1].dtype == np.dtype("<f4") and data[1].tolist() == b.tolist()
+    assert data[1] == [0.5, 0.5, 0.5]
+    assert data[2].dtype == np.dtype("<f4") and data[2].tolist() == b.tolist()
+    assert data[3][0] == 1.0 and data[3][1][0] == 2.0 and data[3][1][1].tolist() == a.tolist()
     with pytest.raises(ValueError, match="a viser frame has a 16-byte header"):
         decode_frame(b"\0" * 8)
 

@@ -148,13 +148,23 @@ def decode_frame(data: bytes) -> list[dict[str, Any]]:
     return messages
 
 
+_NESTED = (dict, list)
+_SCALARS = frozenset({float, int, str, bool, bytes, type(None)})
+
+
 def _resolve(obj: Any, buffers: list[memoryview]) -> Any:
+    # Only containers can hold a placeholder: a list of scalars is passed over in C (the set
+    # test runs no Python per item). A chart's constant lines and markers arrive as lists of
+    # ~160 floats (robolab.app.wire), and a call per item made this walk a third of the load
+    # test's own CPU with 30 students: CPU taken from the studio it measures.
     if isinstance(obj, dict):
         if "__binary_index" in obj and "dtype" in obj:
             return np.frombuffer(buffers[obj["__binary_index"]], dtype=np.dtype(obj["dtype"]))
-        return {k: _resolve(v, buffers) for k, v in obj.items()}
+        return {k: _resolve(v, buffers) if isinstance(v, _NESTED) else v for k, v in obj.items()}
     if isinstance(obj, list):
-        return [_resolve(v, buffers) for v in obj]
+        if _SCALARS.issuperset(map(type, obj)):
+            return obj
+        return [_resolve(v, buffers) if isinstance(v, _NESTED) else v for v in obj]
     return obj
 
 
