@@ -140,15 +140,24 @@ def test_the_table_is_printed(overshoot_run: tuple[int, dict[str, Any], str]) ->
 def test_the_machine_baseline_is_measured_in_the_same_run(
     overshoot_run: tuple[int, dict[str, Any], str],
 ) -> None:
-    """One frame alone is measured before the class; CPU per frame is printed as its ratio."""
+    """One frame alone is measured before the class, back to back and at one student's pace
+    (1/rate apart); CPU per frame is printed as its ratio to the first."""
     _, doc, text = overshoot_run
     fig = doc["figures"]
-    ref = fig["reference_frame_ms"]
+    ref, paced = fig["reference_frame_ms"], fig["reference_paced_ms"]
     assert math.isfinite(ref) and ref > 0
+    assert math.isfinite(paced) and paced > 0
     assert doc["cpu_per_push_over_reference"] == pytest.approx(fig["server_cpu_ms_per_push"] / ref)
     ratio = doc["cpu_per_push_over_reference"]
-    assert f" per pushed frame = {ratio:.2f}x one frame alone\n" in text
-    assert f"one overshoot frame alone {ref:.2f} ms CPU (measured before the class" in text
+    over_paced = fig["server_cpu_ms_per_push"] / paced
+    assert (
+        f" per pushed frame = {ratio:.2f}x one frame alone ({over_paced:.2f}x one at a "
+        "student's pace)\n" in text
+    )
+    assert (
+        f"one overshoot frame alone {ref:.2f} ms CPU back to back, {paced:.2f} ms one every "
+        "50 ms (one student's pace) (measured before the class" in text
+    )
 
 
 def test_a_gain_edit_is_read_back_from_the_closed_loop_poles(tmp_path: Path) -> None:

@@ -9,6 +9,11 @@ and, as the baseline measured in the same run, python-control computing only a r
 
 ``--frame-only`` prints only the frame's CPU and wall medians, as one JSON line: ``robolab
 loadtest`` runs it before the class connects, as this machine's speed (one frame alone).
+With ``--gap S`` the line also holds the medians of frames made ``S`` seconds apart (a
+student dragging at 1/S edits/s): between frames this far apart, the caches lose the frame's
+code and data, and on the 2-core VM of issue 11 such a frame costs about twice one of a
+back-to-back series (3.3-3.6 against 1.7-2.0 ms of thread CPU with 50 ms gaps; 2 ms gaps
+already add ~0.4 ms). A class's frames come back to back, one student's do not.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import contextlib
 import functools
 import io
 import json
+import math
 import statistics
 import time
 from collections.abc import Callable
@@ -35,12 +41,13 @@ def _median_ms(fn: Callable[[], object], repeat: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def frame_alone(repeat: int) -> tuple[float, float]:
+def frame_alone(repeat: int, gap: float = 0.0) -> tuple[float, float]:
     """Medians of one overshoot-slider event on a real session until its frame is pushed
     (a viser server with no browser attached): (CPU of this process, wall) [ms].
 
     The CPU is the whole process's (the session's compute thread does the work), so run it
-    where nothing else computes: it is this machine's cost of a frame alone.
+    where nothing else computes: it is this machine's cost of a frame alone. ``gap``: seconds
+    slept after each frame (outside the timed span), the pace of one student's drag.
     """
     import viser
 
@@ -64,6 +71,8 @@ def frame_alone(repeat: int) -> tuple[float, float]:
             if k:  # the first one warms the caches
                 cpu.append(time.process_time() - c0)
                 wall.append(time.perf_counter() - t0)
+            if gap > 0:
+                time.sleep(gap)
         s.close()
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
@@ -80,10 +89,23 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help='print only {"cpu_ms": ..., "wall_ms": ...} of the slider event, as JSON',
     )
+    ap.add_argument(
+        "--gap",
+        type=float,
+        default=0.0,
+        help="with --frame-only: also time frames this many seconds apart (one student's "
+        'pace; 0.05 for 20 edits/s) as "paced_cpu_ms" and "paced_wall_ms"',
+    )
     args = ap.parse_args(argv)
+    if args.gap < 0 or not math.isfinite(args.gap):
+        ap.error(f"--gap must be a finite number >= 0 (got {args.gap})")
     if args.frame_only:
         cpu_ms, wall_ms = frame_alone(args.repeat)
-        print(json.dumps({"cpu_ms": cpu_ms, "wall_ms": wall_ms}))
+        doc = {"cpu_ms": cpu_ms, "wall_ms": wall_ms}
+        if args.gap > 0:
+            paced_cpu, paced_wall = frame_alone(args.repeat, args.gap)
+            doc.update(paced_cpu_ms=paced_cpu, paced_wall_ms=paced_wall, gap_s=args.gap)
+        print(json.dumps(doc))
         return 0
 
     import control

@@ -243,6 +243,10 @@ class Figures:
     computed alone, in a process of its own, while the studio idled before the class
     (:func:`robolab.tools.bench_studio.frame_alone`, median) [ms]. None: not measured
     (``--no-reference``, or attached with ``--url``)."""
+    reference_paced_ms: float | None = None
+    """The same frame made at one student's pace, ``1/rate`` s after the previous one (median
+    CPU) [ms]: between frames this far apart the caches lose the frame, so it costs more than
+    one of a back-to-back series (:mod:`robolab.tools.bench_studio`). None: not measured."""
 
     @property
     def cpu_per_push_over_reference(self) -> float | None:
@@ -1015,6 +1019,12 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
                     f" = {fig.cpu_per_push_over_reference:.2f}x one frame alone"
                     if fig.cpu_per_push_over_reference is not None
                     else ""
+                )
+                + (
+                    f" ({fig.server_cpu_ms_per_push / fig.reference_paced_ms:.2f}x one at a "
+                    "student's pace)"
+                    if fig.server_cpu_ms_per_push is not None and fig.reference_paced_ms
+                    else ""
                 ),
             ),
             (
@@ -1035,11 +1045,17 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
     if fig.server_errors is not None:
         rows.append(("server log errors", f"{len(fig.server_errors)} lines ({fig.server_log})"))
     if fig.reference_frame_ms is not None:
+        paced = ""
+        if fig.reference_paced_ms is not None and fig.rate > 0:
+            paced = (
+                f", {fig.reference_paced_ms:.2f} ms one every {1e3 / fig.rate:.0f} ms "
+                "(one student's pace)"
+            )
         rows.append(
             (
                 "this machine (baseline)",
-                f"one overshoot frame alone {fig.reference_frame_ms:.2f} ms CPU "
-                "(measured before the class, studio idle)",
+                f"one overshoot frame alone {fig.reference_frame_ms:.2f} ms CPU back to back"
+                f"{paced} (measured before the class, studio idle)",
             )
         )
     if len(fig.split) > 1:
@@ -1235,14 +1251,18 @@ def run_coroutine(coro: Coroutine[Any, Any, T]) -> T:
     return result[0]
 
 
-def reference_frame_ms(timeout: float = 300.0) -> float:
-    """CPU of one frame computed alone on this machine [ms]: ``python -m
-    robolab.tools.bench_studio --frame-only`` in a process of its own (the load test's
-    client keeps no studio in its own memory)."""
-    cmd = [sys.executable, "-m", "robolab.tools.bench_studio", "--frame-only", "--repeat", "40"]
+def reference_frame_ms(rate: float, timeout: float = 300.0) -> tuple[float, float]:
+    """CPU of one frame computed alone on this machine [ms], (back to back, ``1/rate`` s
+    apart): ``python -m robolab.tools.bench_studio --frame-only --gap 1/rate`` in a process
+    of its own (the load test's client keeps no studio in its own memory)."""
+    cmd = [
+        sys.executable, "-m", "robolab.tools.bench_studio", "--frame-only", "--repeat", "40",
+        "--gap", repr(1.0 / rate),
+    ]  # fmt: skip
     try:
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=True)
-        return float(json.loads(done.stdout.strip().splitlines()[-1])["cpu_ms"])
+        doc = json.loads(done.stdout.strip().splitlines()[-1])
+        return float(doc["cpu_ms"]), float(doc["paced_cpu_ms"])
     except (subprocess.SubprocessError, OSError, ValueError, KeyError, IndexError) as exc:
         raise LoadTestError(f"the baseline frame (bench_studio --frame-only): {exc}") from exc
 
@@ -1261,7 +1281,7 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
             log_path = Path(tempfile.mkdtemp(prefix="robolab-loadtest-")) / "serve.log"
         studio = StudioProcess(log_path, args.robot, args.workers)
     old_interval = sys.getswitchinterval()
-    reference: float | None = None
+    reference: tuple[float, float] | None = None
     failure = ""
     raw: dict[str, Any] = {}
     try:
@@ -1271,7 +1291,7 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
         else:
             url, pid = args.url, args.server_pid
         if studio is not None and args.reference:
-            reference = reference_frame_ms()
+            reference = reference_frame_ms(args.rate)
         # Timestamps are taken on the event loop's thread: keep other threads' slices short.
         sys.setswitchinterval(0.001)
         raw = run_coroutine(_measure(args, url, pid))
@@ -1299,7 +1319,10 @@ def _execute(args: argparse.Namespace) -> tuple[Figures | None, list[str] | None
         errors,
         exit_code,
     )
-    fig = dataclasses.replace(fig, reference_frame_ms=reference)
+    if reference is not None:
+        fig = dataclasses.replace(
+            fig, reference_frame_ms=reference[0], reference_paced_ms=reference[1]
+        )
     return fig, studio.command if studio is not None else None
 
 
