@@ -160,6 +160,20 @@ def test_the_machine_baseline_is_measured_in_the_same_run(
     )
 
 
+def test_the_server_cpu_is_split_by_thread(overshoot_run: tuple[int, dict[str, Any], str]) -> None:
+    """The compute threads and viser's event loop are named; "other" is the rest of the CPU
+    per pushed frame (none when the threads' rounded counters reach it)."""
+    _, doc, text = overshoot_run
+    fig = doc["figures"]
+    split = dict(fig["server_cpu_ms_per_push_by_thread"])
+    assert {"compute", "event loop", "other"} <= set(split)
+    assert split["compute"] > 0 and split["event loop"] > 0
+    named = sum(v for k, v in split.items() if k != "other")
+    assert split["other"] == pytest.approx(max(fig["server_cpu_ms_per_push"] - named, 0.0))
+    line = ", ".join(f"{k} {v:.2f}" for k, v in fig["server_cpu_ms_per_push_by_thread"])
+    assert f"  server CPU by thread             {line} ms per pushed frame\n" in text
+
+
 def test_a_gain_edit_is_read_back_from_the_closed_loop_poles(tmp_path: Path) -> None:
     """Kp: the gains switch to manual, and every typed gain decodes from the poles drawn."""
     rc, doc, _ = run_loadtest(

@@ -60,6 +60,7 @@ import numpy as np
 from ..errors import RobolabError
 from .arm_plan import ArmPlan, build_reference, ee_pose_of
 from .arm_preview import chart_columns, error_labels, manipulability_along
+from .threadname import set_native_name
 
 if TYPE_CHECKING:
     from ..arm import Robot
@@ -769,6 +770,7 @@ class _Ticker:
             return runner
 
     def _work(self, rank: int) -> None:
+        set_native_name(threading.current_thread().name)  # top -H, robolab loadtest
         idle_since = time.monotonic()
         while True:
             runner = self._next(rank, idle_since)

@@ -23,6 +23,7 @@ from ..lessons import Lesson, find_lesson, load_lessons_report
 from . import guard, heap
 from .classlink import ClassLink
 from .scene import camera_for, resolve_robot
+from .threadname import name_event_loop
 from .widgets import make_server
 
 if TYPE_CHECKING:
@@ -157,6 +158,7 @@ class Studio:
         heap.limit_arenas()  # before viser's threads start (see heap.py)
         warm_up(self.robot)
         self.server = make_server(host, port, label="robolab", brand_color=(31, 95, 191))
+        name_event_loop(self.server)  # top -H and robolab loadtest tell its CPU apart
         # -- guard (issue 10): hostile input, malformed frames, allocator (see guard.py) --
         guard.install(self.server)
         self._skipped: set[int] = set()  # tabs closed before their studio was built

@@ -39,6 +39,8 @@ import threading
 import time
 from collections.abc import Callable
 
+from .threadname import set_native_name
+
 __all__ = ["COMPUTE_OVERLAP", "COMPUTE_THREADS", "CoalescingWorker", "ComputePool"]
 
 _log = logging.getLogger(__name__)
@@ -108,6 +110,8 @@ class ComputePool:
         return max(self._started.values()) + self._overlap - time.monotonic()
 
     def _loop(self) -> None:
+        # The kernel's name too (top -H, /proc; robolab loadtest splits the CPU by it).
+        set_native_name(threading.current_thread().name)
         while True:
             # Why a method per job: its locals (the worker, hence its whole session) are gone
             # when it returns, so a thread waiting for the next job keeps no closed tab alive.

@@ -49,6 +49,7 @@ from .procstat import (
     connections_per_pid,
     loadavg,
     sample_tree,
+    thread_cpu,
 )
 from .student import Student
 
@@ -247,6 +248,12 @@ class Figures:
     """The same frame made at one student's pace, ``1/rate`` s after the previous one (median
     CPU) [ms]: between frames this far apart the caches lose the frame, so it costs more than
     one of a back-to-back series (:mod:`robolab.tools.bench_studio`). None: not measured."""
+    server_cpu_ms_per_push_by_thread: tuple[tuple[str, float], ...] = ()
+    """Server CPU per pushed frame by thread: (group, its CPU per pushed frame [ms]) for the
+    studio's named threads (``compute``, ``event loop``, ``arm ticker``; the kernel's names,
+    :mod:`robolab.app.threadname`) and ``other`` (everything else: viser's callback pool,
+    threads that ended: the process tree's CPU less the named threads', never below 0),
+    largest first."""
 
     @property
     def cpu_per_push_over_reference(self) -> float | None:
@@ -606,6 +613,9 @@ class _Memory:
     def sample(self) -> TreeSample | None:
         return sample_tree(self.pid) if self.pid is not None else None
 
+    def threads(self) -> dict[str, float]:
+        return thread_cpu(self.pid) if self.pid is not None else {}
+
     async def watch(self) -> None:
         while True:
             s = self.sample()
@@ -776,7 +786,10 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         await asyncio.sleep(max(0.0, t0 - time.perf_counter()))
         lag.phase = "window"
         c0, w0 = time.process_time(), time.perf_counter()
+        # The threads are read inside the tree's span (after it at the start, before it at
+        # the end): their counters only grow, so theirs never exceed the tree's.
         cpu0 = mem.sample()
+        threads0 = mem.threads()
         if probe.edits:
             await asyncio.gather(
                 *(s.drag(start, count, period) for s, start in zip(live, starts, strict=True))
@@ -784,6 +797,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         else:
             await asyncio.gather(*(_during(probe, s, t0 + length, timeout) for s in live))
         await asyncio.sleep(max(0.0, max(starts, default=t0) + length - time.perf_counter()))
+        threads1 = mem.threads()
         cpu1 = mem.sample()
         c1, w1 = time.process_time(), time.perf_counter()
         lag.phase = ""
@@ -792,6 +806,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         out["cpu"] = (
             (cpu1.cpu_s - cpu0.cpu_s, w1 - w0) if cpu0 is not None and cpu1 is not None else None
         )
+        out["thread_cpu"] = {k: v - threads0.get(k, 0.0) for k, v in threads1.items()}
         if probe.edits:
             await asyncio.gather(*(s.wait_answered(cfg.drain) for s in live))
             await asyncio.sleep(1.0)  # a late frame of an older value would show up here
@@ -914,6 +929,7 @@ def _figures(
         bytes_per_s_total=total_bytes / window if window > 0 else 0.0,
         server_cpu_cores=cpu[0] / cpu[1] if cpu else None,
         server_cpu_ms_per_push=1e3 * cpu[0] / pushes if cpu and pushes else None,
+        server_cpu_ms_per_push_by_thread=_by_thread(raw.get("thread_cpu"), cpu, pushes),
         rss_idle_mb=mb(rss["rss_idle"]),
         rss_start_mb=mb(rss["rss_start"]),
         warmed=tuple(raw["warmed"]) if raw.get("warmed") else None,
@@ -936,6 +952,27 @@ def _figures(
 
 
 # -- report --------------------------------------------------------------------------------
+
+
+THREAD_GROUPS = {
+    "rl-compute": "compute",
+    "rl-viser-loop": "event loop",
+    "rl-arm-ticker": "arm ticker",
+}
+"""Kernel thread group (:func:`robolab.tools.procstat.thread_cpu`) -> its name in the report."""
+
+
+def _by_thread(
+    threads: dict[str, float] | None, cpu: tuple[float, float] | None, pushes: int
+) -> tuple[tuple[str, float], ...]:
+    """(group, CPU per pushed frame [ms]) of the named thread groups and ``other`` (the
+    process tree's CPU less theirs), largest first; () without the figures."""
+    if not threads or not cpu or not pushes:
+        return ()
+    named = {THREAD_GROUPS[k]: max(v, 0.0) for k, v in threads.items() if k in THREAD_GROUPS}
+    named["other"] = max(cpu[0] - sum(named.values()), 0.0)
+    rows = sorted(named.items(), key=lambda kv: -kv[1])
+    return tuple((k, 1e3 * v / pushes) for k, v in rows)
 
 
 def _f(x: float | None, fmt: str = ".1f", unit: str = "") -> str:
@@ -1026,6 +1063,13 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
                     if fig.server_cpu_ms_per_push is not None and fig.reference_paced_ms
                     else ""
                 ),
+            ),
+            (
+                "server CPU by thread",
+                ", ".join(f"{k} {v:.2f}" for k, v in fig.server_cpu_ms_per_push_by_thread)
+                + " ms per pushed frame"
+                if fig.server_cpu_ms_per_push_by_thread
+                else "not measured",
             ),
             (
                 "server memory (RSS)",

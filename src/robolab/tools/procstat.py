@@ -19,6 +19,7 @@ __all__ = [
     "descendants",
     "loadavg",
     "sample_tree",
+    "thread_cpu",
 ]
 
 _PROC = Path("/proc")
@@ -95,6 +96,31 @@ def sample_tree(root: int) -> TreeSample | None:
         cpu += int(fields[11]) + int(fields[12])
         rss += _rss(pid)
     return TreeSample(pids=tuple(live), cpu_s=cpu / _TICKS, rss_bytes=rss)
+
+
+def thread_cpu(root: int) -> dict[str, float]:
+    """CPU seconds (utime + stime) of the threads of ``root``'s tree by thread group: the
+    kernel's thread name (``comm``, what :mod:`robolab.app.threadname` sets) without a
+    trailing number, so ``rl-compute-0`` and ``rl-compute-1`` add up as ``rl-compute``.
+    Threads that have exited are not counted (their time is in the process's total only)."""
+    out: dict[str, float] = {}
+    for pid in descendants(root):
+        try:
+            tids = [e.name for e in (_PROC / str(pid) / "task").iterdir()]
+        except OSError:
+            continue
+        for tid in tids:
+            task = _PROC / str(pid) / "task" / tid
+            try:
+                text = (task / "stat").read_text()
+            except OSError:
+                continue
+            # comm is the text between the first "(" and the last ")" (it may hold either)
+            name = text[text.find("(") + 1 : text.rfind(")")]
+            fields = text[text.rfind(")") + 2 :].split()
+            group = re.sub(r"-?\d+$", "", name) or name
+            out[group] = out.get(group, 0.0) + (int(fields[11]) + int(fields[12])) / _TICKS
+    return out
 
 
 def loadavg() -> str:
