@@ -81,6 +81,9 @@ def test_thread_cpu_adds_up_numbered_threads_as_one_group(
         assert wait_until(lambda: thread_cpu(os.getpid()).get("rl-burn", 0.0) >= 0.05, 60)
         groups = thread_cpu(os.getpid())
         assert "rl-burn-0" not in groups and "rl-burn-1" not in groups
+        # the main thread keeps its name: only a "-N" suffix is a thread number
+        main = Path(f"/proc/self/task/{threading.get_native_id()}/comm").read_text().strip()
+        assert main in groups
     finally:
         stop.set()
         for t in threads:

@@ -101,7 +101,7 @@ def sample_tree(root: int) -> TreeSample | None:
 def thread_cpu(root: int) -> dict[str, float]:
     """CPU seconds (utime + stime) of the threads of ``root``'s tree by thread group: the
     kernel's thread name (``comm``, what :mod:`robolab.app.threadname` sets) without a
-    trailing number, so ``rl-compute-0`` and ``rl-compute-1`` add up as ``rl-compute``.
+    trailing "-N", so ``rl-compute-0`` and ``rl-compute-1`` add up as ``rl-compute``.
     Threads that have exited are not counted (their time is in the process's total only)."""
     out: dict[str, float] = {}
     for pid in descendants(root):
@@ -118,7 +118,7 @@ def thread_cpu(root: int) -> dict[str, float]:
             # comm is the text between the first "(" and the last ")" (it may hold either)
             name = text[text.find("(") + 1 : text.rfind(")")]
             fields = text[text.rfind(")") + 2 :].split()
-            group = re.sub(r"-?\d+$", "", name) or name
+            group = re.sub(r"-\d+$", "", name) or name
             out[group] = out.get(group, 0.0) + (int(fields[11]) + int(fields[12])) / _TICKS
     return out
 
