@@ -13,6 +13,7 @@ import pytest
 from robolab.app.threadname import EVENT_LOOP, name_event_loop, native_name, set_native_name
 from robolab.app.widgets import make_server
 from robolab.app.worker import ComputePool
+from robolab.tools.loadtest import THREAD_GROUPS
 from robolab.tools.procstat import thread_cpu
 
 linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl and /proc")
@@ -29,6 +30,15 @@ def test_native_names_keep_the_thread_number_within_15_bytes() -> None:
     assert native_name("robolab-arm-ticker-12") == "rl-arm-ticker-1"
     assert native_name("viser-thing-with-a-long-name") == "viser-thing-wit"
     assert native_name("π-thread") == "?-thread"
+
+
+def test_the_load_tests_thread_groups_are_the_studios_thread_names() -> None:
+    """The load test's report groups are the native names of the pool, ticker and loop."""
+    assert set(THREAD_GROUPS) == {
+        native_name("robolab-compute"),
+        native_name("robolab-arm-ticker"),
+        EVENT_LOOP,
+    }
 
 
 @linux
@@ -78,8 +88,8 @@ def test_thread_cpu_adds_up_numbered_threads_as_one_group(
     for t in threads:
         t.start()
     try:
-        assert wait_until(lambda: thread_cpu(os.getpid()).get("rl-burn", 0.0) >= 0.05, 60)
-        groups = thread_cpu(os.getpid())
+        assert wait_until(lambda: thread_cpu([os.getpid()]).get("rl-burn", 0.0) >= 0.05, 60)
+        groups = thread_cpu([os.getpid()])
         assert "rl-burn-0" not in groups and "rl-burn-1" not in groups
         # the main thread keeps its name: only a "-N" suffix is a thread number
         main = Path(f"/proc/self/task/{threading.get_native_id()}/comm").read_text().strip()

@@ -26,7 +26,7 @@ import json
 import math
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 __all__ = ["frame_alone", "main"]
 
@@ -41,13 +41,16 @@ def _median_ms(fn: Callable[[], object], repeat: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def frame_alone(repeat: int, gap: float = 0.0) -> tuple[float, float]:
+def frame_alone(repeat: int, gaps: Sequence[float] = (0.0,)) -> list[tuple[float, float]]:
     """Medians of one overshoot-slider event on a real session until its frame is pushed
-    (a viser server with no browser attached): (CPU of this process, wall) [ms].
+    (a viser server with no browser attached): (CPU of this process, wall) [ms], one pair
+    per entry of ``gaps``.
 
     The CPU is the whole process's (the session's compute thread does the work), so run it
-    where nothing else computes: it is this machine's cost of a frame alone. ``gap``: seconds
-    slept after each frame (outside the timed span), the pace of one student's drag.
+    where nothing else computes: it is this machine's cost of a frame alone. Each entry of
+    ``gaps`` is a series of ``repeat`` timed events on the same session, with that many
+    seconds slept after each frame (outside the timed span): 0 back to back, 1/rate the
+    pace of one student's drag.
     """
     import viser
 
@@ -55,29 +58,34 @@ def frame_alone(repeat: int, gap: float = 0.0) -> tuple[float, float]:
 
     with contextlib.redirect_stdout(io.StringIO()):
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    out: list[tuple[float, float]] = []
     try:
         s = Session(server, robot=None, name="bench")
         s.wait_settled(60)
         slider = s.panels.inputs["overshoot_pct"]
-        cpu: list[float] = []
-        wall: list[float] = []
-        for k in range(repeat + 1):
-            n = s.frames
-            c0, t0 = time.process_time(), time.perf_counter()
-            slider.value = 4.0 + 0.01 * (k % 200)
-            s.wait_settled(60)
-            if s.frames != n + 1:  # the event must have made exactly one frame
-                raise RuntimeError(f"bench_studio: {s.frames - n} frames for one slider event")
-            if k:  # the first one warms the caches
-                cpu.append(time.process_time() - c0)
-                wall.append(time.perf_counter() - t0)
-            if gap > 0:
-                time.sleep(gap)
+        step = 0  # across the series: every event moves the slider to a new value
+        for gap in gaps:
+            cpu: list[float] = []
+            wall: list[float] = []
+            for k in range(repeat + 1):
+                n = s.frames
+                c0, t0 = time.process_time(), time.perf_counter()
+                slider.value = 4.0 + 0.01 * (step % 200)
+                step += 1
+                s.wait_settled(60)
+                if s.frames != n + 1:  # the event must have made exactly one frame
+                    raise RuntimeError(f"bench_studio: {s.frames - n} frames for one slider event")
+                if k:  # the first one of a series warms the caches
+                    cpu.append(time.process_time() - c0)
+                    wall.append(time.perf_counter() - t0)
+                if gap > 0:
+                    time.sleep(gap)
+            out.append((1e3 * statistics.median(cpu), 1e3 * statistics.median(wall)))
         s.close()
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
-    return 1e3 * statistics.median(cpu), 1e3 * statistics.median(wall)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,11 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.gap < 0 or not math.isfinite(args.gap):
         ap.error(f"--gap must be a finite number >= 0 (got {args.gap})")
     if args.frame_only:
-        cpu_ms, wall_ms = frame_alone(args.repeat)
-        doc = {"cpu_ms": cpu_ms, "wall_ms": wall_ms}
+        series = frame_alone(args.repeat, (0.0, args.gap) if args.gap > 0 else (0.0,))
+        doc = {"cpu_ms": series[0][0], "wall_ms": series[0][1]}
         if args.gap > 0:
-            paced_cpu, paced_wall = frame_alone(args.repeat, args.gap)
-            doc.update(paced_cpu_ms=paced_cpu, paced_wall_ms=paced_wall, gap_s=args.gap)
+            doc.update(paced_cpu_ms=series[1][0], paced_wall_ms=series[1][1], gap_s=args.gap)
         print(json.dumps(doc))
         return 0
 
@@ -140,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{base:7.2f} ms   ratio {ms / base:5.2f}"
             )
 
-    cpu_ms, ms = frame_alone(args.repeat)
+    [(cpu_ms, ms)] = frame_alone(args.repeat)
     base = statistics.median(r[3] for r in rows if r[0] == "handbook" and r[1] == "PD")
     print(
         f"frame    handbook  PD   {ms:7.2f} ms   (slider event -> pushed; {cpu_ms:.2f} ms CPU)   "

@@ -613,8 +613,9 @@ class _Memory:
     def sample(self) -> TreeSample | None:
         return sample_tree(self.pid) if self.pid is not None else None
 
-    def threads(self) -> dict[str, float]:
-        return thread_cpu(self.pid) if self.pid is not None else {}
+    def threads(self, sample: TreeSample | None) -> dict[str, float]:
+        """CPU of the threads of ``sample``'s processes by group (none without a sample)."""
+        return thread_cpu(sample.pids) if sample is not None else {}
 
     async def watch(self) -> None:
         while True:
@@ -789,7 +790,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         # The threads are read inside the tree's span (after it at the start, before it at
         # the end): their counters only grow, so theirs never exceed the tree's.
         cpu0 = mem.sample()
-        threads0 = mem.threads()
+        threads0 = mem.threads(cpu0)
         if probe.edits:
             await asyncio.gather(
                 *(s.drag(start, count, period) for s, start in zip(live, starts, strict=True))
@@ -797,7 +798,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         else:
             await asyncio.gather(*(_during(probe, s, t0 + length, timeout) for s in live))
         await asyncio.sleep(max(0.0, max(starts, default=t0) + length - time.perf_counter()))
-        threads1 = mem.threads()
+        threads1 = mem.threads(cpu0)
         cpu1 = mem.sample()
         c1, w1 = time.process_time(), time.perf_counter()
         lag.phase = ""
@@ -959,7 +960,11 @@ THREAD_GROUPS = {
     "rl-viser-loop": "event loop",
     "rl-arm-ticker": "arm ticker",
 }
-"""Kernel thread group (:func:`robolab.tools.procstat.thread_cpu`) -> its name in the report."""
+"""Kernel thread group (:func:`robolab.tools.procstat.thread_cpu`) -> its name in the report.
+The keys are :func:`robolab.app.threadname.native_name` of the compute pool's and the arm
+ticker's thread names and ``threadname.EVENT_LOOP``, written out: importing the app would
+load a whole studio into the load test's client (tests/app/test_app_threadname.py checks
+that they agree)."""
 
 
 def _by_thread(

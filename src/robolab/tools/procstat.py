@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,14 +39,27 @@ class TreeSample:
     """Resident set size (VmRSS), summed [bytes]."""
 
 
-def _stat_fields(pid: int) -> list[str] | None:
+def _stat(path: Path) -> tuple[str, list[str]] | None:
+    """(command name, the fields after it) of a process's or thread's ``stat`` file; None
+    when it is gone."""
     try:
-        text = (_PROC / str(pid) / "stat").read_text()
+        text = path.read_text()
     except OSError:
         return None
-    # The command name (field 2) is in parentheses and may hold spaces: split after it.
+    # The command name (field 2) is in parentheses and may hold spaces and parentheses:
+    # it ends at the last ")", and the other fields are split after it.
     close = text.rfind(")")
-    return text[close + 2 :].split()
+    return text[text.find("(") + 1 : close], text[close + 2 :].split()
+
+
+def _stat_fields(pid: int) -> list[str] | None:
+    stat = _stat(_PROC / str(pid) / "stat")
+    return stat[1] if stat is not None else None
+
+
+def _cpu_ticks(fields: list[str]) -> int:
+    # After the ")" split, utime and stime (fields 14, 15 of stat) are at 11 and 12.
+    return int(fields[11]) + int(fields[12])
 
 
 def descendants(root: int) -> list[int]:
@@ -92,34 +106,30 @@ def sample_tree(root: int) -> TreeSample | None:
         if fields is None:
             continue
         live.append(pid)
-        # After the ")" split, utime and stime (fields 14, 15 of stat) are at 11 and 12.
-        cpu += int(fields[11]) + int(fields[12])
+        cpu += _cpu_ticks(fields)
         rss += _rss(pid)
     return TreeSample(pids=tuple(live), cpu_s=cpu / _TICKS, rss_bytes=rss)
 
 
-def thread_cpu(root: int) -> dict[str, float]:
-    """CPU seconds (utime + stime) of the threads of ``root``'s tree by thread group: the
-    kernel's thread name (``comm``, what :mod:`robolab.app.threadname` sets) without a
-    trailing "-N", so ``rl-compute-0`` and ``rl-compute-1`` add up as ``rl-compute``.
-    Threads that have exited are not counted (their time is in the process's total only)."""
+def thread_cpu(pids: Iterable[int]) -> dict[str, float]:
+    """CPU seconds (utime + stime) of the threads of processes ``pids`` (e.g. a
+    :class:`TreeSample`'s) by thread group: the kernel's thread name (``comm``, what
+    :mod:`robolab.app.threadname` sets) without a trailing "-N", so ``rl-compute-0`` and
+    ``rl-compute-1`` add up as ``rl-compute``. Threads that have exited are not counted
+    (their time is in the process's total only)."""
     out: dict[str, float] = {}
-    for pid in descendants(root):
+    for pid in pids:
         try:
-            tids = [e.name for e in (_PROC / str(pid) / "task").iterdir()]
+            tasks = list((_PROC / str(pid) / "task").iterdir())
         except OSError:
             continue
-        for tid in tids:
-            task = _PROC / str(pid) / "task" / tid
-            try:
-                text = (task / "stat").read_text()
-            except OSError:
+        for task in tasks:
+            stat = _stat(task / "stat")
+            if stat is None:
                 continue
-            # comm is the text between the first "(" and the last ")" (it may hold either)
-            name = text[text.find("(") + 1 : text.rfind(")")]
-            fields = text[text.rfind(")") + 2 :].split()
+            name, fields = stat
             group = re.sub(r"-\d+$", "", name) or name
-            out[group] = out.get(group, 0.0) + (int(fields[11]) + int(fields[12])) / _TICKS
+            out[group] = out.get(group, 0.0) + _cpu_ticks(fields) / _TICKS
     return out
 
 
