@@ -27,9 +27,11 @@ from robolab.tools.editlog import EditLog
 from robolab.tools.loadtest import Figures, check_budgets, log_errors
 from robolab.tools.probes import (
     PagePlant,
+    figure_traces,
     nearest,
     overshoot_from_poles,
     set_distance,
+    trace_xy,
 )
 from robolab.tools.procstat import sample_tree
 from robolab.tools.wsclient import View, decode_frame
@@ -262,9 +264,11 @@ def test_decode_frame_resolves_binary_placeholders() -> None:
             },
         },
         {"type": "RunJavascriptMessage", "source": "x" * 100_000},
+        {"type": "GuiUpdateMessage", "uuid": "v", "updates": {"content": "[1, 2]", "n": [1]}},
     ]
     out = decode_frame(_frame(msgs, [a, b]))
     assert out[1] == {"type": "RunJavascriptMessage"}
+    assert out[2] == msgs[2]
     data = out[0]["updates"]["data"]
     assert data[0].dtype == np.dtype("<f8") and data[0].tolist() == a.tolist()
     assert data[1] == [0.5, 0.5, 0.5]
@@ -328,6 +332,47 @@ def test_overshoot_decodes_from_desired_poles_rounded_to_4_digits() -> None:
         assert shown is not None
         assert cands[nearest(np.abs(cands - shown), 0.04)] == mp
     assert overshoot_from_poles(np.array([-3.0 + 0j])) is None
+
+
+def _xy_equal(a: Any, b: Any) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return all(np.array_equal(p, q, equal_nan=True) for p, q in zip(a, b, strict=True))
+
+
+def test_trace_xy_reads_a_trace_as_figure_traces_does() -> None:
+    """The one-trace reader gives every trace of studio loci exactly as the full decode does,
+    and None for a name the figure lacks."""
+    from robolab.app.model import DEFAULTS, compute_single
+
+    for controller in ("P", "PD", "PID"):
+        for mp in (2.0, 9.5, 30.0):
+            frame = compute_single(dict(DEFAULTS, controller=controller, overshoot_pct=mp))
+            assert frame.locus is not None
+            js = frame.locus.to_json()
+            full = figure_traces(js)
+            assert "desired poles" in full
+            for name in [*full, "no such trace"]:
+                assert _xy_equal(trace_xy(js, name), full.get(name)), name
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        [{"name": "a", "x": [1, 2.5, None], "y": [0, -1, 3]}],  # ints, a gap
+        [{"x": [9], "y": [9]}, {"name": "a", "x": None, "y": []}],  # no name; null x
+        [{"name": "a", "x": [1, 2], "y": [1]}, {"name": "a", "x": [3], "y": [4]}],  # skipped
+        [{"name": "a", "x": ["1"], "y": [2]}, {"name": "a", "x": [5], "y": [6]}],  # text
+        [7, {"name": "a", "x": [1], "y": [2]}],  # not a trace
+        [{"name": None, "x": [1], "y": [2]}, {"name": "a", "x": [[1]], "y": [2]}],
+    ],
+)
+def test_trace_xy_agrees_on_odd_figures(data: list[Any]) -> None:
+    """Figures the fast reader does not expect give figure_traces' answer."""
+    js = json.dumps({"data": data, "layout": {}})
+    assert _xy_equal(trace_xy(js, "a"), figure_traces(js).get("a"))
+    assert _xy_equal(trace_xy(js, "None"), figure_traces(js).get("None"))
+    assert trace_xy("not json", "a") is None
 
 
 def test_page_plant_poles_match_the_studio_analysis() -> None:

@@ -184,6 +184,8 @@ def _xyz(v: np.ndarray) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
+_all = np.logical_and.reduce
+
 ANGLE_RESOLUTION = 1e-4
 """Smallest change of the single link's angle that is sent [rad] (0.006 deg: a tenth of a
 millimetre at a metre from the joint, far below a pixel of the 3D view)."""
@@ -395,7 +397,9 @@ class Player:
         """Use a new response; a running animation continues with it."""
         t = np.asarray(t, dtype=float)
         angle = np.asarray(angle, dtype=float)
-        if t.size < 2 or t.shape != angle.shape or not np.all(np.isfinite(angle)):
+        # (np.logical_and.reduce: np.all's Python-level wrapper costs more than the test; this
+        # runs on every frame of every student)
+        if t.size < 2 or t.shape != angle.shape or not _all(np.isfinite(angle)):
             return
         with self._cond:
             self._track = (t, angle)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -57,13 +57,15 @@ class Spec:
         overshoot = math.exp(-z * math.pi / math.sqrt(1.0 - z * z))
         return cls(overshoot=overshoot, settling_time=4.0 / (z * w))
 
-    @property
+    # zeta and wn are read ~17 times each per studio frame (design, target lines, locus
+    # region, readouts): computed once per Spec, with the same expressions.
+    @cached_property
     def zeta(self) -> float:
         """Desired damping ratio zeta_d = -ln M / sqrt(pi^2 + ln^2 M) (corrected 176.15)."""
         lnm = math.log(self.overshoot)
         return -lnm / math.sqrt(math.pi**2 + lnm**2)
 
-    @property
+    @cached_property
     def wn(self) -> float:
         """Natural frequency w_nd = -4 sqrt(pi^2 + ln^2 M)/(t_s ln M) [rad/s] (corrected 176.16)."""
         lnm = math.log(self.overshoot)

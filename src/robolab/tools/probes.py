@@ -50,6 +50,7 @@ __all__ = [
     "nearest",
     "overshoot_from_poles",
     "set_distance",
+    "trace_xy",
 ]
 
 MOTOR_CONSTANTS = ("J_m", "J_l", "r", "B", "R", "L", "K_t", "K_b")
@@ -128,6 +129,44 @@ def figure_traces(json_str: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+class _Trace(msgspec.Struct):
+    name: Any = msgspec.UNSET  # a trace without a name is passed over, one named null is not
+    x: msgspec.Raw = msgspec.Raw(b"null")
+    y: msgspec.Raw = msgspec.Raw(b"null")
+
+
+class _Figure(msgspec.Struct):
+    data: list[_Trace] | None = None
+
+
+_FIGURE = msgspec.json.Decoder(_Figure)
+_NUMBERS = msgspec.json.Decoder(list[float | None] | None)
+
+
+def trace_xy(json_str: str, trace: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(x, y) of the first scatter trace named ``trace`` in a plotly figure JSON, as
+    :func:`figure_traces` gives it, or None when the figure has no such trace.
+
+    Only that trace's numbers are read: the others' coordinates are skipped as raw text. A
+    studio's root locus arrives in every frame of a spec drag, and reading all of its traces
+    was a fifth of the load test's own CPU with 30 students (py-spy ``--gil``), on the cores
+    of the studio it measures. A figure this reader does not expect goes the general way."""
+    try:
+        fig = _FIGURE.decode(json_str)
+        for tr in fig.data or ():
+            if tr.name is msgspec.UNSET or str(tr.name) != trace:
+                continue
+            xs, ys = _NUMBERS.decode(tr.x) or [], _NUMBERS.decode(tr.y) or []
+            if len(xs) != len(ys):
+                break  # skipped for a later trace of that name: the general way does it
+            return np.array(xs, dtype=float), np.array(ys, dtype=float)
+        else:
+            return None
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        pass
+    return figure_traces(json_str).get(trace)
+
+
 def locus_points(view: View, ch: Changes | None, trace: str) -> np.ndarray | None:
     """Points (complex) of the plotly trace named ``trace`` if this frame updated it
     (``ch``; None: whatever the page shows now)."""
@@ -139,9 +178,9 @@ def locus_points(view: View, ch: Changes | None, trace: str) -> np.ndarray | Non
         s = w.props.get("_plotly_json_str")
         if not isinstance(s, str) or trace not in s:
             continue
-        traces = figure_traces(s)
-        if trace in traces:
-            x, y = traces[trace]
+        xy = trace_xy(s, trace)
+        if xy is not None:
+            x, y = xy
             ok = np.isfinite(x) & np.isfinite(y)
             return x[ok] + 1j * y[ok]
     return None

@@ -132,9 +132,17 @@ def decode_frame(data: bytes) -> list[dict[str, Any]]:
     try:
         inner = _ZSTD.decompress(view[16:end], max_output_size=n_inner)
         payload = _PAYLOAD.decode(inner)
+        # Only a message whose bytes hold the placeholder's key can hold a placeholder (msgpack
+        # writes a key's text as it is): the others are not walked (_resolve).
+        holders: list[int] = []
         for raw in payload.messages:
             head = _HEAD.decode(raw)  # msgpack skips the other fields by their length
-            messages.append({"type": head.type} if head.type in SKIPPED else _ANY.decode(raw))
+            if head.type in SKIPPED:
+                messages.append({"type": head.type})
+                continue
+            if _PLACEHOLDER_KEY in bytes(raw):
+                holders.append(len(messages))
+            messages.append(_ANY.decode(raw))
     except (zstandard.ZstdError, msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise ValueError(f"undecodable viser frame: {exc}") from exc
     buffers: list[memoryview] = []
@@ -144,8 +152,12 @@ def decode_frame(data: bytes) -> list[dict[str, Any]]:
         buffers.append(view[offset : offset + n])
         offset += n
     if buffers:
-        messages = [_resolve(m, buffers) for m in messages]
+        for i in holders:
+            messages[i] = _resolve(messages[i], buffers)
     return messages
+
+
+_PLACEHOLDER_KEY = msgspec.msgpack.encode("__binary_index")
 
 
 _NESTED = (dict, list)

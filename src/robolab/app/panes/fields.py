@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..callbacks import local_only
+from ..format import message_md
 from ..widgets import LogField, input_widget
 from . import Host
 
@@ -45,8 +46,6 @@ def add_input(host: Host, key: str, values: dict[str, Any], **kw: Any) -> Any:
 
 def show_message(handle: Any, message: str, previous: str | None) -> None:
     """Show (or hide) a panel's message line when it changed."""
-    from ..format import message_md
-
     if previous is None or message != previous:
         handle.content = message_md(message)
         handle.visible = bool(message)
