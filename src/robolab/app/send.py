@@ -12,6 +12,7 @@ frames leave as soon as they are pushed. Checked against viser 1.1.1 (pinned <1.
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 import msgspec
@@ -49,6 +50,46 @@ def send_at_once(client: Any) -> bool:
     if buf is None or not isinstance(getattr(buf, "window_duration_sec", None), float):
         return False
     buf.window_duration_sec = 0.0
+    _skip_zero_waits()
+    return True
+
+
+class _ZeroWaits:
+    """viser's message buffers' view of :mod:`asyncio`, whose ``wait`` returns at once for a
+    zero timeout (everything else is asyncio's own).
+
+    Why: after every window it sends, a buffer's generator awaits ``asyncio.wait([flush],
+    timeout=window_duration_sec)`` to let more messages gather. With the window at 0
+    (:func:`send_at_once`) that wait gathers nothing, but still costs a future, a timer
+    and two turns of the event loop, several times per frame (a frame's messages wake the
+    sender more than once): about 6 waits per pushed frame with 15 students dragging
+    (cProfile of viser's event loop, issue 11). A zero timeout now returns the flush
+    future's state as it is, which is what the wait returned, less the turns of the loop.
+    Buffers with a window (viser's shared broadcast buffer) wait as before."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(asyncio, name)
+
+    @staticmethod
+    async def wait(fs: Any, *, timeout: float | None = None, **kw: Any) -> Any:
+        if timeout is not None and timeout <= 0:
+            futures = set(fs)
+            done = {f for f in futures if f.done()}
+            return done, futures - done
+        return await asyncio.wait(fs, timeout=timeout, **kw)
+
+
+def _skip_zero_waits() -> bool:
+    """Give viser's message buffers :class:`_ZeroWaits` (once per process); whether it is
+    in place (False when viser's internals differ from 1.1's)."""
+    from viser.infra import _async_message_buffer as amb
+
+    current = getattr(amb, "asyncio", None)
+    if isinstance(current, _ZeroWaits):
+        return True
+    if current is not asyncio:
+        return False
+    amb.asyncio = _ZeroWaits()  # type: ignore[assignment]
     return True
 
 
