@@ -33,7 +33,7 @@ from robolab.tools.probes import (
     set_distance,
     trace_xy,
 )
-from robolab.tools.procstat import sample_tree
+from robolab.tools.procstat import CpuTimes, cpu_times, sample_tree, steal_share
 from robolab.tools.wsclient import View, decode_frame
 
 
@@ -174,6 +174,18 @@ def test_the_server_cpu_is_split_by_thread(overshoot_run: tuple[int, dict[str, A
     assert split["other"] == pytest.approx(max(fig["server_cpu_ms_per_push"] - named, 0.0))
     line = ", ".join(f"{k} {v:.2f}" for k, v in fig["server_cpu_ms_per_push_by_thread"])
     assert f"  server CPU by thread             {line} ms per pushed frame\n" in text
+
+
+def test_the_run_reports_the_cpu_the_hypervisor_took(
+    overshoot_run: tuple[int, dict[str, Any], str],
+) -> None:
+    """The window's steal share of the machine's CPU time is a figure and a report line."""
+    _, doc, text = overshoot_run
+    steal = doc["figures"]["steal_pct"]
+    assert 0.0 <= steal <= 100.0
+    assert f"CPU stolen by the hypervisor     {steal:.1f} % of this machine's CPU time" in text
+    warned = "warning: the hypervisor gave" in text
+    assert warned == (steal > loadtest.STEAL_WARN_PCT)
 
 
 def test_a_gain_edit_is_read_back_from_the_closed_loop_poles(tmp_path: Path) -> None:
@@ -629,6 +641,21 @@ def test_sample_tree_counts_children(child: subprocess.Popen[bytes]) -> None:
     assert alone.pids == (child.pid,) and alone.rss_bytes > 50_000_000
     assert tree.rss_bytes > alone.rss_bytes and tree.cpu_s > 0
     assert sample_tree(2**22 + 12345) is None  # no such process
+
+
+def test_cpu_times_reads_the_machines_steal() -> None:
+    """The cpu line of /proc/stat gives every state's ticks and the stolen ones; the share
+    stolen between two readings is their steal over their total."""
+    before = cpu_times("cpu  100 5 20 800 3 0 2 10 7 0\ncpu0 50 2 10 400 1 0 1 5 3 0\n")
+    after = cpu_times("intr 1 2\ncpu  160 5 30 900 3 0 2 60\n")
+    assert before == CpuTimes(total=940, steal=10)
+    assert after == CpuTimes(total=1160, steal=60)
+    assert steal_share(before, after) == pytest.approx(50 / 220)
+    assert steal_share(after, before) is None and steal_share(None, after) is None
+    assert cpu_times("cpu0 1 2 3\n") is None and cpu_times("cpu  1 x 3\n") is None
+    assert cpu_times("cpu  1 2 3 4\n") == CpuTimes(total=10, steal=0)  # an old kernel's line
+    here = cpu_times()
+    assert here is not None and here.total > 0 and 0 <= here.steal <= here.total
 
 
 def test_run_coroutine_nests_inside_a_running_loop() -> None:

@@ -47,8 +47,10 @@ from .procstat import (
     TreeSample,
     connections_by_process,
     connections_per_pid,
+    cpu_times,
     loadavg,
     sample_tree,
+    steal_share,
     thread_cpu,
 )
 from .student import Student
@@ -73,6 +75,11 @@ SINGLE_JOINT_INPUTS = frozenset(i for i in INPUTS if not i.startswith("arm_"))
 ERROR_PATTERN = re.compile(r"Traceback|ERROR|internal error|Task exception")
 """Lines of the server log that count as errors."""
 MB = 1_000_000
+
+STEAL_WARN_PCT = 5.0
+"""Above this share of the machine's CPU time stolen by the hypervisor in the window [%], the
+report warns that the run measured a contended machine. On the 2-core VM of issue 11 an idle
+minute loses ~2 %, and one run lost 43 % (p95 2.0 s against 40-110 ms on other runs)."""
 
 
 # -- figures -------------------------------------------------------------------------------
@@ -248,6 +255,10 @@ class Figures:
     """The same frame made at one student's pace, ``1/rate`` s after the previous one (median
     CPU) [ms]: between frames this far apart the caches lose the frame, so it costs more than
     one of a back-to-back series (:mod:`robolab.tools.bench_studio`). None: not measured."""
+    steal_pct: float | None = None
+    """Share of this machine's CPU time during the window that the hypervisor gave to other
+    virtual machines (/proc/stat's ``steal``) [%]: the studio and the load test had that much
+    less of their cores than they asked for. 0 on real hardware; None: /proc/stat unread."""
     server_cpu_ms_per_push_by_thread: tuple[tuple[str, float], ...] = ()
     """Server CPU per pushed frame by thread: (group, its CPU per pushed frame [ms]) for the
     studio's named threads (``compute``, ``event loop``, ``arm ticker``; the kernel's names,
@@ -791,6 +802,7 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         # the end): their counters only grow, so theirs never exceed the tree's.
         cpu0 = mem.sample()
         threads0 = mem.threads(cpu0)
+        machine0 = cpu_times()
         if probe.edits:
             await asyncio.gather(
                 *(s.drag(start, count, period) for s, start in zip(live, starts, strict=True))
@@ -798,9 +810,11 @@ async def _measure(cfg: argparse.Namespace, url: str, pid: int | None) -> dict[s
         else:
             await asyncio.gather(*(_during(probe, s, t0 + length, timeout) for s in live))
         await asyncio.sleep(max(0.0, max(starts, default=t0) + length - time.perf_counter()))
+        machine1 = cpu_times()
         threads1 = mem.threads(cpu0)
         cpu1 = mem.sample()
         c1, w1 = time.process_time(), time.perf_counter()
+        out["steal"] = steal_share(machine0, machine1)
         lag.phase = ""
         out["window_s"] = length
         out["client_cpu_share"] = (c1 - c0) / max(w1 - w0, 1e-9)
@@ -931,6 +945,7 @@ def _figures(
         server_cpu_cores=cpu[0] / cpu[1] if cpu else None,
         server_cpu_ms_per_push=1e3 * cpu[0] / pushes if cpu and pushes else None,
         server_cpu_ms_per_push_by_thread=_by_thread(raw.get("thread_cpu"), cpu, pushes),
+        steal_pct=100.0 * raw["steal"] if raw.get("steal") is not None else None,
         rss_idle_mb=mb(rss["rss_idle"]),
         rss_start_mb=mb(rss["rss_start"]),
         warmed=tuple(raw["warmed"]) if raw.get("warmed") else None,
@@ -1125,6 +1140,14 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
             f"{_f(fig.client_lag_window_p99_ms, '.1f', ' ms')} in the window",
         )
     )
+    if fig.steal_pct is not None:
+        rows.append(
+            (
+                "CPU stolen by the hypervisor",
+                f"{fig.steal_pct:.1f} % of this machine's CPU time in the window (other "
+                "virtual machines ran instead)",
+            )
+        )
     width = max(len(k) for k, _ in rows)
     lines += [f"  {k:<{width}}  {v}" for k, v in rows]
     if fig.server_errors:
@@ -1137,6 +1160,13 @@ def format_report(fig: Figures, verdicts: list[Verdict]) -> str:
             "",
             "  warning: the load test itself was busy (or starved of CPU): its timings may be "
             "late by the event-loop lateness above",
+        ]
+    if fig.steal_pct is not None and fig.steal_pct > STEAL_WARN_PCT:
+        lines += [
+            "",
+            f"  warning: the hypervisor gave {fig.steal_pct:.0f} % of this machine's CPU time to "
+            "other virtual machines during the window: the studio ran on less than its cores "
+            "(compare runs of similar steal, or a machine of your own)",
         ]
     lines += ["", f"  load average at end:   {fig.loadavg_end}", "", "budgets:"]
     for v in verdicts:

@@ -14,12 +14,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = [
+    "CpuTimes",
     "TreeSample",
     "connections_by_process",
     "connections_per_pid",
+    "cpu_times",
     "descendants",
     "loadavg",
     "sample_tree",
+    "steal_share",
     "thread_cpu",
 ]
 
@@ -131,6 +134,45 @@ def thread_cpu(pids: Iterable[int]) -> dict[str, float]:
             group = re.sub(r"-\d+$", "", name) or name
             out[group] = out.get(group, 0.0) + _cpu_ticks(fields) / _TICKS
     return out
+
+
+@dataclass(frozen=True)
+class CpuTimes:
+    """The machine's CPU time so far, from the ``cpu`` line of /proc/stat [clock ticks]."""
+
+    total: int
+    """Every state of every CPU: user, nice, system, idle, iowait, irq, softirq, steal."""
+    steal: int
+    """Time a CPU of this virtual machine wanted to run while the hypervisor ran something
+    else (another virtual machine); 0 on real hardware."""
+
+
+def cpu_times(text: str | None = None) -> CpuTimes | None:
+    """The machine's :class:`CpuTimes` (``text``: the contents of /proc/stat, for tests), or
+    None when /proc/stat cannot be read or has no ``cpu`` line."""
+    if text is None:
+        try:
+            text = (_PROC / "stat").read_text()
+        except OSError:
+            return None
+    for line in text.splitlines():
+        parts = line.split()
+        if parts and parts[0] == "cpu":
+            try:
+                ticks = [int(x) for x in parts[1:9]]  # guest time is inside user already
+            except ValueError:
+                return None
+            ticks += [0] * (8 - len(ticks))
+            return CpuTimes(total=sum(ticks), steal=ticks[7])
+    return None
+
+
+def steal_share(before: CpuTimes | None, after: CpuTimes | None) -> float | None:
+    """Share of the machine's CPU time between two readings that the hypervisor gave to
+    others (0..1), or None without both readings or without time between them."""
+    if before is None or after is None or after.total <= before.total:
+        return None
+    return max(0, after.steal - before.steal) / (after.total - before.total)
 
 
 def loadavg() -> str:
