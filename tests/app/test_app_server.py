@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from robolab.app import Studio
+from robolab.app.send import _LoopSafeEvent
 from robolab.tools.hostile import ProtocolClient
 
 
@@ -40,6 +41,7 @@ def test_a_tabs_frames_leave_without_viser_s_window_wait() -> None:
             assert session is not None
             own = session.target._websock_connection.get_message_buffer()
             assert own.window_duration_sec == 0.0
+            assert isinstance(own.message_event, _LoopSafeEvent)
             shared = studio.server._websock_server._broadcast_buffer
             assert shared.window_duration_sec == 1.0 / 60.0
         finally:
@@ -48,9 +50,10 @@ def test_a_tabs_frames_leave_without_viser_s_window_wait() -> None:
         studio.stop()
 
 
-def test_a_zero_window_wait_returns_without_a_turn_of_the_loop() -> None:
-    """viser's buffers see an asyncio whose zero-timeout wait reports the futures as they are
-    without yielding to the event loop; a wait with a window still yields; the rest is asyncio."""
+def test_a_zero_window_wait_takes_one_bare_turn_of_the_loop() -> None:
+    """viser's buffers see an asyncio whose zero-timeout wait gives the loop one turn (callbacks
+    already due run, nothing is scheduled for later) and reports the futures as they are; a
+    wait with a window still waits for it; the rest is asyncio."""
     import asyncio
 
     from viser.infra import _async_message_buffer as amb
@@ -62,20 +65,62 @@ def test_a_zero_window_wait_returns_without_a_turn_of_the_loop() -> None:
     assert shim is not asyncio and shim.Event is asyncio.Event
     assert shim.CancelledError is asyncio.CancelledError
 
-    async def main() -> tuple[list[str], Any, Any, list[str]]:
+    async def main() -> tuple[list[str], int, Any, Any]:
         turns: list[str] = []
         loop = asyncio.get_running_loop()
         pending_fut, done_fut = loop.create_future(), loop.create_future()
         done_fut.set_result(None)
         loop.call_soon(turns.append, "turn")
+        timers = len(loop._scheduled)  # type: ignore[attr-defined]
         zero = await shim.wait([pending_fut, done_fut], timeout=0.0)
+        timers_after = len(loop._scheduled) - timers  # type: ignore[attr-defined]
         after_zero = list(turns)
-        windowed = await shim.wait([pending_fut], timeout=0.001)
+        t0 = loop.time()
+        windowed = await shim.wait([pending_fut], timeout=0.05)
+        waited = loop.time() - t0
         pending_fut.cancel()
-        return after_zero, zero, windowed, turns
+        return after_zero, timers_after, zero, (windowed, waited)
 
-    after_zero, (done, pending), (w_done, w_pending), turns = asyncio.run(main())
-    assert after_zero == []  # the zero wait did not let the scheduled callback run
+    after_zero, timers, (done, pending), ((w_done, w_pending), waited) = asyncio.run(main())
+    assert after_zero == ["turn"]  # the loop had its turn: other tabs' work runs in between
+    assert timers == 0  # and no timer was made for it
     assert len(done) == 1 and len(pending) == 1 and next(iter(done)).done()
-    assert w_done == set() and len(w_pending) == 1
-    assert turns == ["turn"]  # the windowed wait gave the loop its turn
+    assert w_done == set() and len(w_pending) == 1 and waited >= 0.04
+
+
+def test_a_set_from_another_thread_is_not_lost() -> None:
+    """A waiter that found the flag clear just before another thread raised it is woken by the
+    loop's set that follows (viser's push); asyncio's own Event loses that wake-up. A set from
+    another thread wakes no one by itself."""
+    import asyncio
+    import threading
+
+    async def race(event_type: Any) -> bool:
+        loop = asyncio.get_running_loop()
+        ev = _LoopSafeEvent(loop) if event_type is _LoopSafeEvent else asyncio.Event()
+        t = threading.Thread(target=ev.set)  # the pushing thread's direct set ...
+        t.start()
+        t.join()
+        waiter = loop.create_future()  # ... landed after this waiter found the flag clear
+        ev._waiters.append(waiter)
+        loop.call_soon_threadsafe(ev.set)  # the set viser schedules on the loop
+        try:
+            await asyncio.wait_for(asyncio.shield(waiter), 2.0)
+            return True
+        except TimeoutError:
+            return False
+
+    async def quiet() -> bool:
+        loop = asyncio.get_running_loop()
+        ev = _LoopSafeEvent(loop)
+        waiter = loop.create_future()
+        ev._waiters.append(waiter)
+        t = threading.Thread(target=ev.set)
+        t.start()
+        t.join()
+        await asyncio.sleep(0)
+        return not waiter.done() and ev.is_set()
+
+    assert asyncio.run(race(_LoopSafeEvent))
+    assert not asyncio.run(race(asyncio.Event))  # the lost wake-up this class prevents
+    assert asyncio.run(quiet())

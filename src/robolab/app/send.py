@@ -13,6 +13,7 @@ frames leave as soon as they are pushed. Checked against viser 1.1.1 (pinned <1.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from typing import Any
 
 import msgspec
@@ -51,6 +52,52 @@ def send_at_once(client: Any) -> bool:
         return False
     buf.window_duration_sec = 0.0
     _skip_zero_waits()
+    _loop_safe_event(buf)
+    return True
+
+
+class _LoopSafeEvent(asyncio.Event):
+    """A message buffer's "new message" event that another thread may set without losing a
+    wake-up.
+
+    Why: viser's ``push`` sets the buffer's ``asyncio.Event`` directly from the pushing
+    thread (a session's compute thread), then once more on the event loop through
+    ``call_soon_threadsafe`` (at once, or when the atomic block ends). ``asyncio.Event``
+    is not thread-safe: when the direct ``set`` lands between the sender's ``wait`` finding
+    the flag clear and registering itself, the flag is already true, so the loop's ``set``
+    that follows wakes no one, and that tab's sender sleeps for good: a frozen studio (a tab
+    of 100 reloads in the hostile test got no first plot in 180 s, on a busy CI run). Here a
+    ``set`` from another thread only raises the flag (the loop's ``set`` always follows it),
+    and a ``set`` on the loop wakes every waiter, whether or not the flag was up already.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        super().__init__()
+        self._home = loop
+
+    def set(self) -> None:
+        self._value = True
+        if asyncio.events._get_running_loop() is not self._home:
+            return  # another thread: viser's call_soon_threadsafe(set) wakes the waiters
+        for fut in self._waiters:
+            if not fut.done():
+                fut.set_result(True)
+
+
+def _loop_safe_event(buf: Any) -> bool:
+    """Give message buffer ``buf`` a :class:`_LoopSafeEvent`; whether it has one now."""
+    old = getattr(buf, "message_event", None)
+    loop = getattr(buf, "event_loop", None)
+    if isinstance(old, _LoopSafeEvent):
+        return True
+    if not isinstance(old, asyncio.Event) or not isinstance(loop, asyncio.AbstractEventLoop):
+        return False
+    new = _LoopSafeEvent(loop)
+    new._value = old.is_set()
+    buf.message_event = new
+    # A sender already waiting on the old event wakes, clears the new one and waits on it.
+    with contextlib.suppress(RuntimeError):  # a loop already closed has no sender to wake
+        loop.call_soon_threadsafe(old.set)
     return True
 
 
@@ -60,12 +107,14 @@ class _ZeroWaits:
 
     Why: after every window it sends, a buffer's generator awaits ``asyncio.wait([flush],
     timeout=window_duration_sec)`` to let more messages gather. With the window at 0
-    (:func:`send_at_once`) that wait gathers nothing, but still costs a future, a timer
-    and two turns of the event loop, several times per frame (a frame's messages wake the
-    sender more than once): about 6 waits per pushed frame with 15 students dragging
-    (cProfile of viser's event loop, issue 11). A zero timeout now returns the flush
-    future's state as it is, which is what the wait returned, less the turns of the loop.
-    Buffers with a window (viser's shared broadcast buffer) wait as before."""
+    (:func:`send_at_once`) that wait gathers nothing, but still costs a future, a timer,
+    callbacks on the flush task and two turns of the event loop, several times per frame (a
+    frame's messages wake the sender more than once): about 6 waits per pushed frame with 15
+    students dragging (cProfile of viser's event loop, issue 11). A zero timeout now gives
+    the loop one bare turn (``asyncio.sleep(0)``: the other tabs' sends and receives still
+    run between two windows of a busy tab, as they did) and returns the flush future's state
+    as it is then, which is what the wait returned. Buffers with a window (viser's shared
+    broadcast buffer) wait as before."""
 
     def __getattr__(self, name: str) -> Any:
         return getattr(asyncio, name)
@@ -74,6 +123,7 @@ class _ZeroWaits:
     async def wait(fs: Any, *, timeout: float | None = None, **kw: Any) -> Any:
         if timeout is not None and timeout <= 0:
             futures = set(fs)
+            await asyncio.sleep(0)
             done = {f for f in futures if f.done()}
             return done, futures - done
         return await asyncio.wait(fs, timeout=timeout, **kw)
