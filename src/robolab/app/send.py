@@ -7,7 +7,9 @@ handle's stored props and queues the same ``GuiUpdateMessage`` the setter would,
 handle reads back what the browser got; :func:`rebuild_uplot` replaces a chart whose series,
 axes or padding change (see its docstring for the client race it avoids); :func:`set_wxyz`
 turns a scene node without the setter's closeness test; :func:`send_at_once` lets a tab's
-frames leave as soon as they are pushed. Checked against viser 1.1.1 (pinned <1.2).
+frames leave as soon as they are pushed, without viser's zero-length waits between windows
+(:class:`_ZeroWaits`) and without the lost wake-up of its buffer's event
+(:class:`_LoopSafeEvent`). Checked against viser 1.1.1 (pinned <1.2).
 """
 
 from __future__ import annotations
@@ -44,7 +46,10 @@ def send_at_once(client: Any) -> bool:
     more timer wake-up per frame. ``robolab loadtest --clients 30``, 6 alternating pairs on
     a noisy 2-core VM (issue 11 note): median p50 40.5 -> 23.7 ms, p95 95.4 -> 78.6 ms, CPU
     per pushed frame 3.16 -> 3.01 ms, bytes per push unchanged; 30 arms playing unchanged.
-    viser's shared broadcast buffer keeps its window."""
+    viser's shared broadcast buffer keeps its window. With the window at 0, the buffers'
+    waits between windows are cut to one bare loop turn (:class:`_ZeroWaits`, once per
+    process), and the tab's buffer gets an event that another thread can set without a lost
+    wake-up (:class:`_LoopSafeEvent`)."""
     conn = getattr(client, "_websock_connection", None)
     get = getattr(conn, "get_message_buffer", None)
     buf = get() if callable(get) else None
@@ -102,8 +107,8 @@ def _loop_safe_event(buf: Any) -> bool:
 
 
 class _ZeroWaits:
-    """viser's message buffers' view of :mod:`asyncio`, whose ``wait`` returns at once for a
-    zero timeout (everything else is asyncio's own).
+    """viser's message buffers' view of :mod:`asyncio`, whose ``wait`` with a zero timeout
+    takes one bare turn of the loop (everything else is asyncio's own).
 
     Why: after every window it sends, a buffer's generator awaits ``asyncio.wait([flush],
     timeout=window_duration_sec)`` to let more messages gather. With the window at 0
