@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 import robolab as rl
 from robolab.app.arm_plan import arm_defaults, arm_key, build_reference, robot_by_name
-from robolab.app.arm_preview import compute_arm
+from robolab.app.arm_preview import CHART_SCALE, compute_arm, error_labels
+from robolab.app.format import live_md
 from robolab.app.model import DEFAULTS, compute
 from robolab.arm import (
     Cartesian,
@@ -318,3 +319,20 @@ def test_cartesian_gains_are_the_spec_poles(p2r: Any) -> None:
     assert f.names["Kd"] == pytest.approx(2 * SPEC.zeta * SPEC.wn)
     law = Cartesian(spec=SPEC).make(p2r, f.plan.drives, 1e-3, p2r.home)
     assert law._Kp == pytest.approx(np.full(2, SPEC.wn**2))
+
+
+def test_live_readout_shows_the_largest_error_in_the_charts_unit() -> None:
+    """The live readout names the largest error component in the chart's mrad or mm."""
+    joint = error_labels("independent_joint", ("shoulder", "elbow"))
+    md = live_md(2.0, np.array([0.00759, -0.012]), 0.1, False, 0.01, [], joint, CHART_SCALE)
+    assert md == "t = 2.00 s · largest |e| = 12 mrad (elbow) · manipulability w = 0.1"
+    cart = error_labels("cartesian", ("x", "y"))
+    md = live_md(0.5, np.array([-0.0031, 0.0002]), 0.2, False, 0.01, [], cart, CHART_SCALE)
+    assert md.startswith("t = 0.50 s · largest |e| = 3.1 mm (e_x) ·")
+
+
+def test_live_readout_without_labels_shows_the_bare_number() -> None:
+    """Labels that do not match the error's components leave the number as given."""
+    md = live_md(1.0, np.array([0.5, -0.25]), None, False, 0.01, [], ("shoulder [mrad]",))
+    assert md == "t = 1.00 s · largest |e| = 0.5 · manipulability w = –"
+    assert "largest |e| = – ·" in live_md(0.0, None, None, False, 0.01, [])

@@ -63,7 +63,7 @@ def test_first_frame_shows_arm_panels_preview_and_status(session: Session) -> No
     assert session.internal_errors == []
 
 
-def test_play_animates_the_arm_and_pause_stops_it(session: Session) -> None:
+def test_play_animates_the_arm_and_pause_stops_it(session: Session, wait_until) -> None:
     """Play: frames are pushed and the joint frames move; Pause: the pose stays."""
     r, view = session.pane("arm").runner, session.pane("scene").robot
     assert r is not None and view is not None and view.fast
@@ -74,6 +74,9 @@ def test_play_animates_the_arm_and_pause_stops_it(session: Session) -> None:
     assert r.wait_time(0.5, 60)
     moved = view.frame_poses()
     assert not np.allclose(moved, before)
+    live = session.pane("arm").widgets.live
+    assert wait_until(lambda: " mrad (" in live.content, 60)  # the chart's unit, named
+    assert "largest |e| = " in live.content
     assert (
         session.pane("arm").widgets.chart.data[0][0] == 0.0
     )  # the live chart replaced the preview

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import html
 import math
+import re
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -362,6 +363,10 @@ def arm_result_md(
     return "\n".join(lines)
 
 
+_SERIES_LABEL = re.compile(r"(.+) \[([^\]]+)\]")
+"""A chart series label: "name [unit]"."""
+
+
 def live_md(
     t: float,
     error: np.ndarray | None,
@@ -369,11 +374,24 @@ def live_md(
     near: bool,
     threshold: float,
     warnings: Sequence[str],
+    labels: Sequence[str] = (),
+    scale: float = 1.0,
 ) -> str:
-    """The live arm readout: time, largest error, manipulability, singularity, run events."""
+    """The live arm readout: time, largest error, manipulability, singularity, run events.
+
+    ``labels`` are the tracking-error chart's series labels ("shoulder [mrad]"), one per
+    component of ``error``, and ``scale`` the factor from ``error``'s units (rad, m) to
+    theirs: the largest component is then shown in the chart's unit with its name, so the
+    number matches the curve beside it. Without them it is shown as it is (no unit)."""
     err = "–"
     if error is not None and error.size and np.all(np.isfinite(error)):
-        err = f"{float(np.max(np.abs(error))):.3g}"
+        mag = np.abs(np.asarray(error, dtype=float)).ravel()
+        i = int(mag.argmax())
+        m = _SERIES_LABEL.fullmatch(labels[i]) if len(labels) == mag.size else None
+        if m is not None:
+            err = f"{float(mag[i]) * scale:.3g} {esc(m.group(2))} ({esc(m.group(1))})"
+        else:
+            err = f"{float(mag[i]):.3g}"
     w_txt = f"{w:.3g}" if w is not None and math.isfinite(w) else "–"
     lines = [f"t = {t:.2f} s · largest |e| = {err} · manipulability w = {w_txt}"]
     if near:

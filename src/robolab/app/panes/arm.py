@@ -30,7 +30,7 @@ from ...arm import R_to_quat
 from ...inputs import MAX_JOINTS, canonical, target_key, target_unit
 from .. import format as fm
 from ..arm_plan import ArmFrame, is_arm, is_gizmo_mode
-from ..arm_preview import error_labels
+from ..arm_preview import CHART_SCALE, error_labels
 from ..model import GAIN_MODES, MOTOR_FIELDS, Frame
 from ..send import set_uplot
 from . import Context, Host, changed
@@ -435,6 +435,8 @@ class ArmPane:
                     tick.near_singular,
                     ap.robot.info.singularity_warning,
                     self._live_warnings,
+                    labels=tick.labels,
+                    scale=CHART_SCALE,
                 )
             if tick.failure:
                 msg = self._host.panels.messages["target"]
