@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from robolab.app.arm_plan import robot_by_name
 from robolab.app.classlink import ClassLink
 from robolab.app.panes.classboard import board_part, splane_figure, table_md
 from robolab.app.session import Session
-from robolab.classroom import ClassStore, Design, Snapshot
+from robolab.classroom import ClassStore, Design, Snapshot, design_from_values
 from robolab.lessons import load_lessons
 
 
@@ -170,6 +171,43 @@ def test_a_returning_student_continues_where_they_left_off(
     finally:
         b.close()
         again.close()
+
+
+def test_a_closing_tabs_newest_progress_is_not_overwritten_by_an_older_write(
+    link: ClassLink, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A progress write the publisher began before the tab closed never lands after leave()'s."""
+    store = link.store
+    assert store is not None
+    old = design_from_values({"overshoot_pct": 5.0})
+    new = design_from_values({"overshoot_pct": 11.0})
+    entered, release, written = threading.Event(), threading.Event(), threading.Event()
+    real = store.record_progress
+
+    def slow_for_the_old(name: str, lesson: Any, step: int, passed: bool, d: Any) -> None:
+        if d != old:
+            return real(name, lesson, step, passed, d)
+        entered.set()  # the publisher's write of the older design: held until leave() ran
+        assert release.wait(60)
+        real(name, lesson, step, passed, d)
+        written.set()
+
+    monkeypatch.setattr(store, "record_progress", slow_for_the_old)
+    snap = Snapshot(session_key="k1", name="Ada", connected=True)
+    link.publish_lazy("k1", lambda: snap, lambda: ("Ada", None, 0, False, old), urgent=True)
+    assert entered.wait(60)  # the publisher is writing the older design
+    link.publish_lazy("k1", lambda: snap, lambda: ("Ada", None, 0, False, new))
+    closing = threading.Thread(target=link.leave, args=("k1",))
+    closing.start()
+    # Unfixed, leave() writes the newest design at once; fixed, it waits for the publisher
+    # (this join then always takes its full second, and the order is the same either way).
+    closing.join(1.0)
+    release.set()
+    assert written.wait(60)
+    closing.join(60)
+    assert not closing.is_alive()
+    got = link.progress("Ada")
+    assert got is not None and got.design == new
 
 
 def test_the_dashboard_sees_each_student_live(

@@ -60,6 +60,14 @@ class ClassLink:
         self._pending: dict[str, tuple[Callable[[], Snapshot], Any, bool]] = {}
         self._saved: dict[str, float] = {}
         self._progress: dict[str, Any] = {}  # the newest progress callable per session
+        # Progress writes in the order they were decided. Why: the publisher thread takes a
+        # session's progress (a snapshot of its values) and writes it some time later (SQLite
+        # on a busy laptop: milliseconds to seconds); a tab closing meanwhile has leave()
+        # write its newest progress, and the publisher's older write then landed after it:
+        # the returning student got an older design (seen once in CI). Under this lock the
+        # publisher writes only for a session still open (leave() pops it), and leave()
+        # writes after any write the publisher has begun.
+        self._progress_lock = threading.Lock()
         self._closed = False
         self._thread: threading.Thread | None = None
         if self._store is not None:
@@ -99,14 +107,15 @@ class ClassLink:
 
     def leave(self, key: str) -> None:
         """Session ``key`` ended (its tab closed): drop its pending snapshot, free its seat."""
-        with self._cond:
-            self._pending.pop(key, None)
-            self._saved.pop(key, None)
-            progress = self._progress.pop(key, None)
-        if progress is not None and self._store is not None:
-            # The tab closed: its newest design and step are kept for the student's return.
-            with contextlib.suppress(Exception):
-                self._store.record_progress(*progress())
+        with self._progress_lock:
+            with self._cond:
+                self._pending.pop(key, None)
+                self._saved.pop(key, None)
+                progress = self._progress.pop(key, None)
+            if progress is not None and self._store is not None:
+                # The tab closed: its newest design and step are kept for the student's return.
+                with contextlib.suppress(Exception):
+                    self._store.record_progress(*progress())
         if self._store is not None:
             with contextlib.suppress(RobolabError):
                 self._store.disconnect(key)
@@ -180,13 +189,17 @@ class ClassLink:
                     urgent or now - self._saved.get(key, -PROGRESS_S) >= PROGRESS_S
                 ):
                     continue
-                try:
-                    self._saved[key] = now
-                    store.record_progress(*progress())
-                except RobolabError as exc:
-                    _log.warning("robolab: could not save a student's progress: %s", exc)
-                except Exception:
-                    _log.exception("robolab: building a student's progress failed")
+                with self._progress_lock:  # see __init__: never after leave()'s write
+                    with self._cond:
+                        if key not in self._progress:
+                            continue  # the tab closed: leave() saved its newest progress
+                        self._saved[key] = now
+                    try:
+                        store.record_progress(*progress())
+                    except RobolabError as exc:
+                        _log.warning("robolab: could not save a student's progress: %s", exc)
+                    except Exception:
+                        _log.exception("robolab: building a student's progress failed")
             if wait:
                 time.sleep(wait)
 
