@@ -114,6 +114,12 @@ _HEAD = msgspec.msgpack.Decoder(_Head)
 _ANY = msgspec.msgpack.Decoder()
 
 
+_INDEX_KEY = "__binary_index"
+"""The key of viser's binary placeholder dicts (``{"__binary_index": i, "dtype": ...}``)."""
+_PLACEHOLDER_KEY = msgspec.msgpack.encode(_INDEX_KEY)
+"""That key as msgpack writes it: a message whose bytes lack it holds no placeholder."""
+
+
 def decode_frame(data: bytes) -> list[dict[str, Any]]:
     """The messages of one server -> client websocket message, binary arrays as numpy views
     (the types of :data:`SKIPPED` as ``{"type": ...}`` only).
@@ -157,9 +163,6 @@ def decode_frame(data: bytes) -> list[dict[str, Any]]:
     return messages
 
 
-_PLACEHOLDER_KEY = msgspec.msgpack.encode("__binary_index")
-
-
 _NESTED = (dict, list)
 _SCALARS = frozenset({float, int, str, bool, bytes, type(None)})
 
@@ -170,8 +173,8 @@ def _resolve(obj: Any, buffers: list[memoryview]) -> Any:
     # ~160 floats (robolab.app.wire), and a call per item made this walk a third of the load
     # test's own CPU with 30 students: CPU taken from the studio it measures.
     if isinstance(obj, dict):
-        if "__binary_index" in obj and "dtype" in obj:
-            return np.frombuffer(buffers[obj["__binary_index"]], dtype=np.dtype(obj["dtype"]))
+        if _INDEX_KEY in obj and "dtype" in obj:
+            return np.frombuffer(buffers[obj[_INDEX_KEY]], dtype=np.dtype(obj["dtype"]))
         return {k: _resolve(v, buffers) if isinstance(v, _NESTED) else v for k, v in obj.items()}
     if isinstance(obj, list):
         if _SCALARS.issuperset(map(type, obj)):
